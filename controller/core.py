@@ -4,7 +4,7 @@ Inputs are the cycle's feedback (`Tick`), client commands and bus events; output
 drives' commands for this cycle (`Setpoints`), command completions (`Finished`) and state changes
 (`Transitioned`). Time is an argument, nothing here reads a clock, sends a frame or sleeps, so a
 logged session re-runs through it offline with the same decisions. The state machine's rules are
-in `controller/state_machine.py`; the motions in `controller/plans.py` and `grasps.py`; the
+in `controller/state_machine.py`; the motions in `controller/plans.py` and `controller/grasps/`; the
 inputs, outputs and status types in `controller/core_types.py` (re-exported here).
 
 Units at this boundary are the user's SI: metres, m/s, newtons, radians. The width is between the

@@ -98,7 +98,7 @@ async def test_adaptive_grasp_wraps_the_cylinder_on_both_phalanges(
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "controller/grasps.py AdaptiveGrasp sets the distal current from tau3 = f3 k3 alone "
+    "controller/grasps/adaptive.py AdaptiveGrasp sets the distal current from tau3 = f3 k3 alone "
     "(ForceMap.distal_current_a); Eq. 22 couples f3 to tau1 as well: 12.4 N for 3 N"))
 async def test_three_point_grasp_holds_the_requested_distal_force(
     gripper: GripperFactory,
@@ -132,7 +132,7 @@ async def test_grasping_nothing_reports_no_object(gripper: GripperFactory) -> No
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "controller/grasps.py ContactLift never lifts the coin (4 of 4 runs): the pinch squeezes "
+    "controller/grasps/contact_lift.py ContactLift never lifts the coin (4 of 4 runs): the pinch squeezes "
     "49 N for 3 N or closes past the coin; 'springs back on their stoppers' ends the lift on "
     "any stall after 0.3 deg of closing (theta4 still 53 deg, the arm not yet moving); then lost"))
 async def test_contact_lift_takes_the_coin_off_the_table(gripper: GripperFactory) -> None:
