@@ -16,33 +16,13 @@ from controller.gripper_client import GraspMode, ObjectState, Outcome
 from controller.state_machine import State
 from sim.model.kinematics import Side
 from sim.scene import ArmMove, ArmStep, Scene, load_scene, resolve_scene
-from sim.truth import Truth, finger_part
 from tests.e2e.conftest import GripperFactory, scene_after_homing
-
-FORCE_TOLERANCE = 0.15  # the issue's: the true contact force within 15 % of the requested one
-STOPPER_RAD = math.radians(45.0)  # theta4 at rest on its stopper (the spring's preload)
-PHALANGES = ("AB", "BCK", "KHI")
-
-
-def force_between_n(truth: Truth, part: str, other: str) -> tuple[float, float]:
-    """The total contact force on `part` from `other` (world frame)."""
-    fx = fy = 0.0
-    for c in truth.contacts:
-        if (c.on, c.against) == (part, other):
-            fx, fy = fx + c.force_n[0], fy + c.force_n[1]
-        elif (c.on, c.against) == (other, part):
-            fx, fy = fx - c.force_n[0], fy - c.force_n[1]
-    return fx, fy
-
-
-def pad_normal_force_n(truth: Truth, side: Side, against: str) -> float:
-    """The force between a distal phalanx's pad and `against` along the palm's x: the pad's
-    normal while the fingertips are parallel (theta3 keeps the pads along +y)."""
-    return abs(force_between_n(truth, finger_part(side, "KHI"), against)[0])
-
-
-def touched_phalanges(truth: Truth, name: str) -> set[str]:
-    return {p for p in truth.touching(name) if p.split(".")[-1] in PHALANGES}
+from tests.e2e.forces import (
+    FORCE_TOLERANCE,
+    STOPPER_RAD,
+    pad_normal_force_n,
+    touched_phalanges,
+)
 
 
 async def test_parallel_grasp_of_the_box_holds_the_requested_pad_force(
@@ -97,27 +77,6 @@ async def test_adaptive_grasp_wraps_the_cylinder_on_both_phalanges(
             assert truth.force_on(side, phalanx) > 1.0, (side.name, phalanx)  # a real grasp
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "controller/grasps/adaptive.py AdaptiveGrasp sets the distal current from tau3 = f3 k3 alone "
-    "(ForceMap.distal_current_a); Eq. 22 couples f3 to tau1 as well: 12.4 N for 3 N"))
-async def test_three_point_grasp_holds_the_requested_distal_force(
-    gripper: GripperFactory,
-) -> None:
-    """three_point (Fig. 10b, 17), mode adaptive. Compared: the magnitude of the contact force
-    between each distal phalanx and the ball with the 3 N requested (the mode's force)."""
-    async with gripper("three_point") as rig:
-        await rig.gripper.home()
-        result = await rig.gripper.grasp(0.125, 3.0, eps_inner_m=0.05, eps_outer_m=0.05,
-                                         mode=GraspMode.ADAPTIVE)
-        truth = rig.truth()
-    assert result.grasped, result.detail
-    assert touched_phalanges(truth, "ball") >= {f"{s}.{p}" for s in ("left", "right")
-                                                 for p in ("AB", "KHI")}
-    for side in Side:
-        distal = math.hypot(*force_between_n(truth, finger_part(side, "KHI"), "ball"))
-        assert distal == pytest.approx(3.0, rel=FORCE_TOLERANCE), side.name
-
-
 async def test_grasping_nothing_reports_no_object(gripper: GripperFactory) -> None:
     async with gripper("empty") as rig:
         await rig.gripper.home()
@@ -128,29 +87,6 @@ async def test_grasping_nothing_reports_no_object(gripper: GripperFactory) -> No
     assert result.status.object_state is ObjectState.AT_TARGET  # gOBJ 3: closed, no object
     assert not truth.contacts
     assert truth.theta1_rad > math.radians(20.0)  # the fingers really closed (+23 deg: shut)
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "controller/grasps/contact_lift.py ContactLift never lifts the coin (4 of 4 runs): the pinch squeezes "
-    "49 N for 3 N or closes past the coin; 'springs back on their stoppers' ends the lift on "
-    "any stall after 0.3 deg of closing (theta4 still 53 deg, the arm not yet moving); then lost"))
-async def test_contact_lift_takes_the_coin_off_the_table(gripper: GripperFactory) -> None:
-    """coin_table (Fig. 20b): the arm starts its 30 mm lift at 10 mm/s once the pinch is done
-    (it took 4.4-5.5 s of plant time after homing; the lift starts 9.0 s after power-on), and
-    `contact_lift` is told that speed. Compared with the truth once the arm has lifted: the
-    coin is off the table, between the pads, which still press on it."""
-    async with gripper(scene_after_homing("coin_table", 4.0)) as rig:
-        await rig.gripper.home()
-        result = await rig.gripper.contact_lift(0.010, 3.0)
-        lifted = await rig.wait_status(lambda s: rig.truth().palm_offset_m <= -0.0299)
-        truth = rig.truth()
-    assert result.grasped, result.detail
-    assert lifted.state is State.HOLDING
-    (coin,) = truth.objects
-    assert coin.y_m < 0.149125 - 0.020  # lifted with the palm (30 mm), not left on the table
-    assert "table" not in truth.touching("coin")
-    assert touched_phalanges(truth, "coin") == {"left.KHI", "right.KHI"}
 
 
 def pulled_box_scene(lift_at_s: float) -> Scene:

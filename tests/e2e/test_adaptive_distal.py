@@ -1,0 +1,34 @@
+"""The three-point grasp's distal force (Fig. 10b, 17), end to end against the truth."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from controller.gripper_client import GraspMode
+from sim.model.kinematics import Side
+from sim.truth import finger_part
+from tests.e2e.conftest import GripperFactory
+from tests.e2e.forces import FORCE_TOLERANCE, force_between_n, touched_phalanges
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "controller/grasps/adaptive.py AdaptiveGrasp sets the distal current from tau3 = f3 k3 alone "
+    "(ForceMap.distal_current_a); Eq. 22 couples f3 to tau1 as well: 12.4 N for 3 N"))
+async def test_three_point_grasp_holds_the_requested_distal_force(
+    gripper: GripperFactory,
+) -> None:
+    """three_point (Fig. 10b, 17), mode adaptive. Compared: the magnitude of the contact force
+    between each distal phalanx and the ball with the 3 N requested (the mode's force)."""
+    async with gripper("three_point") as rig:
+        await rig.gripper.home()
+        result = await rig.gripper.grasp(0.125, 3.0, eps_inner_m=0.05, eps_outer_m=0.05,
+                                         mode=GraspMode.ADAPTIVE)
+        truth = rig.truth()
+    assert result.grasped, result.detail
+    assert touched_phalanges(truth, "ball") >= {f"{s}.{p}" for s in ("left", "right")
+                                                 for p in ("AB", "KHI")}
+    for side in Side:
+        distal = math.hypot(*force_between_n(truth, finger_part(side, "KHI"), "ball"))
+        assert distal == pytest.approx(3.0, rel=FORCE_TOLERANCE), side.name
