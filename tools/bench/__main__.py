@@ -1,4 +1,7 @@
-"""Run every benchmark suite and print one table; exit 1 if a goal is missed."""
+"""Run the benchmark suites and print one table; exit 1 if a goal is missed.
+
+`python -m tools.bench` runs every suite; `python -m tools.bench sim cycle` only those named
+(the last part of the module name)."""
 
 from __future__ import annotations
 
@@ -21,9 +24,15 @@ SUITES: tuple[str, ...] = (
 )
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    wanted = sys.argv[1:] if argv is None else argv
+    known = {name.rsplit(".", 1)[1]: name for name in SUITES}
+    unknown = [w for w in wanted if w not in known]
+    if unknown:
+        print(f"unknown suite(s) {', '.join(unknown)}; known: {', '.join(known)}", file=sys.stderr)
+        return 2
     results: list[Result] = []
-    for name in SUITES:
+    for name in [known[w] for w in wanted] or SUITES:
         module = importlib.import_module(name)
         print(f"# {name}", flush=True)
         for r in module.run():
