@@ -33,27 +33,30 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import enum
-import grp
-import json
 import logging
-import math
 import os
-import socket
-import stat
 from collections import Counter, deque
-from collections.abc import AsyncIterator, Awaitable, Callable, Iterable, Mapping
-from dataclasses import KW_ONLY, dataclass, field
+from collections.abc import AsyncIterator, Callable, Iterable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from controller.errors import (
-    CommandRefused,
-    ConfigError,
-    DriveError,
-    GripperError,
-    InvalidParameter,
+from controller.errors import GripperError
+from controller.rpc_methods import (
+    APPLICATION_CODES,
+    BUILTIN_METHODS,
+    REQUIRED,
+    ErrorCode,
+    Method,
+    Param,
+    RpcFailure,
+    bind_params,
+    error_reply,
+    failure_from,
+    parse_request,
+    reply_id,
 )
+from controller.rpc_socket import SocketInUse, group_id, make_parent, remove_stale_socket
 from controller.schemas import encode_json
 
 __all__ = [
@@ -70,120 +73,6 @@ __all__ = [
 ]
 
 _log = logging.getLogger(__name__)
-
-
-class ErrorCode(enum.IntEnum):
-    """JSON-RPC 2.0 error codes (section 5.1) and ours in the server-error range."""
-
-    PARSE_ERROR = -32700
-    INVALID_REQUEST = -32600
-    METHOD_NOT_FOUND = -32601
-    INVALID_PARAMS = -32602
-    INTERNAL_ERROR = -32603
-    SERVER_ERROR = -32000  # a GripperError with no more specific code
-    COMMAND_REFUSED = -32001  # CommandRefused: not now, not in this state, preempted
-    DRIVE_FAULT = -32002  # DriveError: a drive or the bus misbehaved
-
-
-# A handler's GripperError to its code, most specific class first. InvalidParameter is the
-# standard -32602: a handler that finds a value impossible (a width beyond the fingers' reach)
-# answers like the schema check does.
-APPLICATION_CODES: tuple[tuple[type[GripperError], ErrorCode], ...] = (
-    (InvalidParameter, ErrorCode.INVALID_PARAMS),
-    (CommandRefused, ErrorCode.COMMAND_REFUSED),
-    (DriveError, ErrorCode.DRIVE_FAULT),
-    (GripperError, ErrorCode.SERVER_ERROR),
-)
-
-BUILTIN_METHODS = ("subscribe", "unsubscribe")
-
-
-class SocketInUse(GripperError, OSError):
-    """Another process already listens on the socket path (a daemon is running)."""
-
-
-class _Required(enum.Enum):
-    REQUIRED = "required"
-
-
-REQUIRED = _Required.REQUIRED  # the default of a Param that must be given
-
-
-@dataclass(frozen=True, slots=True)
-class Param:
-    """One declared parameter: `kind` is float, int, bool or str; a `default` makes it optional."""
-
-    name: str
-    kind: type
-    minimum: float | None = None
-    maximum: float | None = None
-    _: KW_ONLY
-    choices: tuple[str, ...] = ()
-    default: Any = REQUIRED
-    nullable: bool = False
-    doc: str = ""
-
-    @property
-    def required(self) -> bool:
-        return self.default is REQUIRED
-
-    def check(self, value: Any) -> Any:
-        """The value if it fits this declaration, else InvalidParameter saying why."""
-        if value is None and self.nullable:
-            return None
-        if not _is_kind(value, self.kind):
-            raise InvalidParameter(f"{self.name}: expected {self.kind.__name__}, got {value!r}")
-        if isinstance(value, float) and not math.isfinite(value):
-            raise InvalidParameter(f"{self.name}: {value!r} is not a finite number")
-        if self.choices and value not in self.choices:
-            raise InvalidParameter(f"{self.name}: {value!r} is not one of {list(self.choices)}")
-        if self.minimum is not None and value < self.minimum:
-            raise InvalidParameter(f"{self.name}: {value!r} is below the minimum {self.minimum}")
-        if self.maximum is not None and value > self.maximum:
-            raise InvalidParameter(f"{self.name}: {value!r} is above the maximum {self.maximum}")
-        return float(value) if self.kind is float else value
-
-
-def _is_kind(value: Any, kind: type) -> bool:
-    if isinstance(value, bool):  # JSON true is not the number 1
-        return kind is bool
-    if kind is float:
-        return isinstance(value, int | float)
-    return isinstance(value, kind)
-
-
-@dataclass(frozen=True, slots=True)
-class Method:
-    """A callable RPC: `await handler(**params)` with params checked against `params` first."""
-
-    handler: Callable[..., Awaitable[Any]]
-    params: tuple[Param, ...] = ()
-    doc: str = ""
-    finish_on_disconnect: bool = False
-
-    def bind(self, raw: Any) -> dict[str, Any]:
-        """JSON-RPC params (by name or by position) to checked keyword arguments."""
-        if raw is None:
-            raw = {}
-        if isinstance(raw, list):
-            if len(raw) > len(self.params):
-                raise InvalidParameter(f"at most {len(self.params)} positional params")
-            raw = {p.name: v for p, v in zip(self.params, raw, strict=False)}
-        if not isinstance(raw, dict):
-            raise InvalidParameter("params must be an object or an array")
-        unknown = set(raw) - {p.name for p in self.params}
-        if unknown:
-            known = [p.name for p in self.params]
-            raise InvalidParameter(f"unknown params {sorted(unknown)}; this method takes {known}")
-        bound = {}
-        for p in self.params:
-            if p.name in raw:
-                bound[p.name] = p.check(raw[p.name])
-            elif p.required:
-                raise InvalidParameter(f"{p.name}: required")
-            else:
-                bound[p.name] = p.default
-        return bound
 
 
 @dataclass(frozen=True, slots=True)
@@ -205,46 +94,6 @@ class _Counters:
     calls_cancelled: int = 0
     notifications_sent: int = 0
     notifications_dropped: int = 0
-
-
-class _RpcFailure(Exception):
-    """An error reply under construction: code, message and the optional `data` member."""
-
-    def __init__(self, code: ErrorCode, message: str, data: Any = None) -> None:
-        super().__init__(message)
-        self.code = code
-        self.data = data
-
-
-def _keep_nonfinite(token: str) -> float:
-    # json.loads accepts NaN/Infinity tokens; keep them so the param check refuses them as
-    # invalid params (-32602), the code a caller can act on, rather than a parse error.
-    return float(token)
-
-
-def _error_reply(request_id: Any, failure: _RpcFailure) -> dict[str, Any]:
-    error: dict[str, Any] = {"code": int(failure.code), "message": str(failure)}
-    if failure.data is not None:
-        error["data"] = failure.data
-    return {"jsonrpc": "2.0", "error": error, "id": request_id}
-
-
-def _failure_from(exc: Exception) -> _RpcFailure:
-    data = {"class": type(exc).__name__, "message": str(exc)}
-    if isinstance(exc, GripperError):
-        code = next(code for cls, code in APPLICATION_CODES if isinstance(exc, cls))
-        return _RpcFailure(code, str(exc), data)
-    return _RpcFailure(ErrorCode.INTERNAL_ERROR, "internal error", data)
-
-
-def _request_id(message: dict[str, Any]) -> Any:
-    """The id to answer with: a string, an integer or null (JSON-RPC 2.0 section 4)."""
-    request_id = message.get("id")
-    if request_id is None or isinstance(request_id, str):
-        return request_id
-    if isinstance(request_id, int) and not isinstance(request_id, bool):
-        return request_id
-    raise _RpcFailure(ErrorCode.INVALID_REQUEST, "id must be a string, an integer or null")
 
 
 class RpcServer:
@@ -286,8 +135,8 @@ class RpcServer:
         """Listen on `path` (mode 0660, parent created 0750, `group` given the socket) until the
         block exits; then every connection is closed and every pending call cancelled."""
         path = Path(path)
-        _make_parent(path.parent)
-        await _remove_stale_socket(path)
+        make_parent(path.parent)
+        await remove_stale_socket(path)
         stop = asyncio.Event()
         ready: asyncio.Future[None] = asyncio.get_running_loop().create_future()
         # The tasks' TaskGroup lives in its own task, so an exception in the caller's block
@@ -306,7 +155,7 @@ class RpcServer:
         try:
             os.chmod(path, 0o660)
             if group is not None:
-                os.chown(path, -1, _group_id(group))
+                os.chown(path, -1, group_id(group))
             yield
         finally:
             server.close()
@@ -364,39 +213,39 @@ class RpcServer:
         request_id: Any = None
         is_call = True
         try:
-            message = _parse(line)
+            message = parse_request(line)
             is_call = "id" in message
-            request_id = _request_id(message)
+            request_id = reply_id(message)
             result = await self._dispatch(message, connection)
-        except _RpcFailure as refused:
+        except RpcFailure as refused:
             return self._failed(request_id, refused, is_call)
         if not is_call:
             return None
         try:
             return encode_json({"jsonrpc": "2.0", "result": result, "id": request_id})
         except (TypeError, ValueError, RecursionError) as exc:
-            unencodable = _RpcFailure(ErrorCode.INTERNAL_ERROR, f"unencodable result: {exc}")
+            unencodable = RpcFailure(ErrorCode.INTERNAL_ERROR, f"unencodable result: {exc}")
             return self._failed(request_id, unencodable, is_call)
 
-    def _failed(self, request_id: Any, failure: _RpcFailure, is_call: bool) -> bytes | None:
+    def _failed(self, request_id: Any, failure: RpcFailure, is_call: bool) -> bytes | None:
         self._counters.errors[int(failure.code)] += 1
-        return encode_json(_error_reply(request_id, failure)) if is_call else None
+        return encode_json(error_reply(request_id, failure)) if is_call else None
 
     async def _dispatch(self, message: dict[str, Any], connection: _Connection) -> Any:
         name = message.get("method")
         if not isinstance(name, str):
-            raise _RpcFailure(ErrorCode.INVALID_REQUEST, "method must be a string")
+            raise RpcFailure(ErrorCode.INVALID_REQUEST, "method must be a string")
         if name in BUILTIN_METHODS:
-            topic = _bind(self._topic_method, message.get("params"))["topic"]
+            topic = bind_params(self._topic_method, message.get("params"))["topic"]
             return connection.subscribe(topic) if name == "subscribe" else connection.unsub(topic)
         method = self._methods.get(name)
         if method is None:
-            raise _RpcFailure(ErrorCode.METHOD_NOT_FOUND, f"method not found: {name!r}")
+            raise RpcFailure(ErrorCode.METHOD_NOT_FOUND, f"method not found: {name!r}")
         exchange = {"method": name, "id": message.get("id")}
         self._observe({"kind": "request", **exchange, "params": message.get("params")})
         try:
             result = await self._call(method, message.get("params"), connection)
-        except _RpcFailure as failure:
+        except RpcFailure as failure:
             error = {"code": int(failure.code), "message": str(failure), "data": failure.data}
             self._observe({"kind": "reply", **exchange, "error": error})
             raise
@@ -408,7 +257,7 @@ class RpcServer:
         return result
 
     async def _call(self, method: Method, raw_params: Any, connection: _Connection) -> Any:
-        params = _bind(method, raw_params)
+        params = bind_params(method, raw_params)
         if method.finish_on_disconnect:
             connection.finish_on_disconnect(asyncio.current_task())
         try:
@@ -416,7 +265,7 @@ class RpcServer:
         except Exception as exc:
             if not isinstance(exc, GripperError):
                 _log.exception("handler %r raised", method.handler)
-            raise _failure_from(exc) from exc
+            raise failure_from(exc) from exc
 
     def _observe(self, exchange: dict[str, Any]) -> None:
         if self._on_command is None:
@@ -429,27 +278,6 @@ class RpcServer:
 
 async def _answered_by_the_connection() -> None:
     raise AssertionError("subscribe/unsubscribe are answered by the connection itself")
-
-
-def _bind(method: Method, raw: Any) -> dict[str, Any]:
-    try:
-        return method.bind(raw)
-    except InvalidParameter as exc:
-        raise _RpcFailure(ErrorCode.INVALID_PARAMS, str(exc), _failure_from(exc).data) from exc
-
-
-def _parse(line: bytes) -> dict[str, Any]:
-    try:
-        message = json.loads(line, parse_constant=_keep_nonfinite)
-    except (ValueError, RecursionError) as exc:
-        raise _RpcFailure(ErrorCode.PARSE_ERROR, f"parse error: {exc}") from None
-    if isinstance(message, list):
-        raise _RpcFailure(ErrorCode.INVALID_REQUEST, "batch requests are not supported")
-    if not isinstance(message, dict):
-        raise _RpcFailure(ErrorCode.INVALID_REQUEST, "a request must be a JSON object")
-    if message.get("jsonrpc") != "2.0":
-        raise _RpcFailure(ErrorCode.INVALID_REQUEST, 'jsonrpc must be "2.0"')
-    return message
 
 
 class _Connection:
@@ -540,11 +368,11 @@ class _Connection:
             self.pending.pop(asyncio.current_task(), None)  # type: ignore[arg-type]
 
     async def _refuse_oversized(self, limit: int) -> None:
-        failure = _RpcFailure(
+        failure = RpcFailure(
             ErrorCode.INVALID_REQUEST, f"request longer than {limit} bytes; connection closed"
         )
         self.server._counters.errors[int(failure.code)] += 1
-        await self._write(encode_json(_error_reply(None, failure)))
+        await self._write(encode_json(error_reply(None, failure)))
 
     def _cancel_pending(self) -> None:
         for task, finish in list(self.pending.items()):
@@ -568,39 +396,3 @@ class _Connection:
                     if backlog:
                         await self._write(backlog.popleft())
                         self.server._counters.notifications_sent += 1
-
-
-def _group_id(group: str) -> int:
-    try:
-        return grp.getgrnam(group).gr_gid
-    except KeyError:
-        raise ConfigError(f"daemon.socket_group: no group named {group!r} on this host") from None
-
-
-def _make_parent(directory: Path) -> None:
-    if not directory.exists():
-        directory.mkdir(parents=True)
-        os.chmod(directory, 0o750)  # mkdir's mode is cut by the umask; say it exactly
-
-
-async def _remove_stale_socket(path: Path) -> None:
-    """asyncio removes an existing socket file unconditionally; remove it only if nobody
-    answers on it, and never remove anything that is not a socket."""
-    try:
-        mode = os.stat(path).st_mode
-    except FileNotFoundError:
-        return
-    if not stat.S_ISSOCK(mode):
-        raise SocketInUse(f"{path} exists and is not a socket; not replacing it")
-    probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    probe.setblocking(False)  # a listener with a full backlog would block; it still listens
-    try:
-        probe.connect(str(path))
-    except BlockingIOError:
-        pass
-    except (ConnectionRefusedError, FileNotFoundError):
-        os.unlink(path)  # stale: left by a process that died
-        return
-    finally:
-        probe.close()
-    raise SocketInUse(f"another process listens on {path}; is a daemon running already?")
