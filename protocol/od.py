@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum, IntEnum
 from pathlib import Path
 from typing import Any
@@ -150,14 +150,41 @@ class ObjectEntry:
     maximum: int | float | None = None
     pdo_mappable: bool = False
     add_node_id: bool = False
+    # The integers this entry accepts (type range within min/max), None for other types: the
+    # common check of the device's own writes is then two comparisons.
+    _int_range: tuple[int | float, int | float] | None = field(
+        init=False, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        span: tuple[int | float, int | float] | None = _INT_RANGE.get(self.data_type)
+        limits = [x for x in (self.minimum, self.maximum) if x is not None]
+        if any(isinstance(x, bool) or not isinstance(x, int | float) for x in limits):
+            span = None  # not a valid entry: `from_mapping` says why; the slow check stays
+        if span is not None:
+            low, high = span
+            if self.minimum is not None:
+                low = max(low, self.minimum)
+            if self.maximum is not None:
+                high = min(high, self.maximum)
+            span = (low, high)
+        object.__setattr__(self, "_int_range", span)
 
     def default_for(self, node_id: int) -> Value:
         if self.add_node_id and isinstance(self.default, int):
             return self.default + node_id
         return self.default
 
+    def accepts_all(self, low: int, high: int) -> bool:
+        """Whether every integer in low..high is a valid value of this entry."""
+        span = self._int_range
+        return span is not None and span[0] <= low and high <= span[1]
+
     def check(self, value: Value) -> None:
         """EncodeError unless `value` fits the type and the limits."""
+        span = self._int_range
+        if span is not None and type(value) is int and span[0] <= value <= span[1]:
+            return
         encode_value(self.data_type, value)
         if isinstance(value, int | float) and not isinstance(value, bool):
             if self.minimum is not None and value < self.minimum:

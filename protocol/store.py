@@ -8,6 +8,9 @@ PDO is invalid and its subindex 0 is 0; a COB-ID changes only while the PDO is i
 
 from __future__ import annotations
 
+import operator
+from collections.abc import Callable, Sequence
+
 from protocol.errors import DecodeError
 from protocol.od import ObjectDictionary, ObjectEntry, Value, decode_value, encode_value
 from protocol.pdo import MappingEntry, PdoKind, PdoMapping
@@ -42,8 +45,27 @@ class ObjectStore:
 
     def set(self, index: int, subindex: int, value: Value) -> None:
         """The device's own write (measurements, state): type and limits checked, not access."""
-        self.od[(index, subindex)].check(value)
+        self.od.entries[(index, subindex)].check(value)
         self._values[(index, subindex)] = value
+
+    def put(self, index: int, subindex: int, value: int) -> None:
+        """The device's own write of a value it made to fit, unchecked: a cyclic measurement
+        whose range the caller proved once with `ObjectEntry.accepts_all`. KeyError if the
+        profile has no such entry."""
+        key = (index, subindex)
+        if key not in self._values:
+            raise KeyError(key)
+        self._values[key] = value
+
+    def reader(self, keys: Sequence[tuple[int, int]]) -> Callable[[], tuple[Value, ...]]:
+        """A function returning the values of `keys` now, in order (a PDO's data, each SYNC);
+        KeyError from the call if an entry is missing."""
+        values, keys = self._values, tuple(keys)
+        if len(keys) == 1:
+            key = keys[0]
+            return lambda: (values[key],)
+        getter = operator.itemgetter(*keys)
+        return lambda: getter(values)
 
     def _entry(self, index: int, subindex: int) -> ObjectEntry:
         entry = self.od.entries.get((index, subindex))

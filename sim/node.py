@@ -122,6 +122,8 @@ class _Plant:
         self.last: StepTruth | None = None
         self._last_start_s = 0.0
         self.commands = [DriveCommand.off(), DriveCommand.off(), DriveCommand.off()]
+        # each drive measures twice a cycle, the state unchanged in between for most reads
+        self._measured: tuple[GripperState, list[MotorFeedback | None]] = (self.state, [None] * 3)
 
     def _build(self, scene: Scene, start_s: float) -> PlantParams:
         """The plant's world from the scene, its arm and supply scripts starting at start_s."""
@@ -148,7 +150,14 @@ class _Plant:
         self.last = None
 
     def feedback(self, motor: int) -> MotorFeedback:
-        return motor_feedback(self.params, self.state, motor)
+        state, measured = self._measured
+        if state is not self.state:
+            state, measured = self.state, [None, None, None]
+            self._measured = (state, measured)
+        fb = measured[motor]
+        if fb is None:
+            fb = measured[motor] = motor_feedback(self.params, state, motor)
+        return fb
 
     def advance(self, dt_s: float) -> None:
         steps = max(1, math.ceil(dt_s / _MAX_PLANT_STEP_S - 1e-9))
@@ -304,6 +313,7 @@ class SimNode:
         self._frames_in = 0
         self._frames_out = 0
         self._busy_s = 0.0  # wall time spent handling frames (emulators, plant, sending)
+        self._has_cycle_object = (0x1006, 0) in profile
 
     # -- public -----------------------------------------------------------------------------
 
@@ -389,8 +399,9 @@ class SimNode:
         self._stop.set()
 
     def _cycle_s(self) -> float:
-        store = self._drives[CLOSE_NODE].store
-        micros = store.get_int(0x1006) if (0x1006, 0) in store.od else 0
+        if not self._has_cycle_object:
+            return self._default_cycle_s
+        micros = self._drives[CLOSE_NODE].store.get_int(0x1006)
         return micros * 1e-6 if micros else self._default_cycle_s
 
     def _receive(self, frame: Frame) -> None:

@@ -38,14 +38,19 @@ from sim.drive.heartbeat import HeartbeatConsumer
 from sim.drive.objects import (
     ENABLED_STATES,
     DriveStore,
-    motion_targets,
-    publish_actuals,
+    Publisher,
+    TargetCache,
     rated_current_a,
-    statusword,
     supported_mode,
 )
-from sim.drive.objects import cycle_s as sync_period_s
-from sim.drive.pdos import PDO_PARAMETER_RANGE, Rpdo, Tpdo, build_rpdos, build_tpdos
+from sim.drive.pdos import (
+    EVENT_DRIVEN,
+    PDO_PARAMETER_RANGE,
+    Rpdo,
+    Tpdo,
+    build_rpdos,
+    build_tpdos,
+)
 from sim.drive.plant_io import DriveCommand, MotorFeedback, MotorPort
 from sim.drive.protection import IMMEDIATE, Overload, fault_for, persists
 
@@ -62,6 +67,9 @@ class DriveEmulator:
         self._motor = motor
         self._written: list[tuple[int, int]] = []
         self._store = DriveStore(config, self._written)
+        self._publisher = Publisher(self._store, config)
+        self._targets = TargetCache(self._store, config)
+        self._has_cycle_object = (0x1006, 0) in config.profile
         self._sdo = SdoServer(config.node_id, self._store)
         self._sdo_active_s = 0.0
         self._nmt = NmtState.BOOT_UP
@@ -74,6 +82,8 @@ class DriveEmulator:
         self._command = DriveCommand.off()
         self._rpdos: dict[int, Rpdo] = {}
         self._tpdos: list[Tpdo] = []
+        self._sync_tpdos: list[Tpdo] = []  # the TPDOs a SYNC may owe, and those on events
+        self._event_driven: list[Tpdo] = []
         self._pending_rpdos: list[tuple[Rpdo, tuple[int, ...]]] = []
         self._fault: EmcyCode | None = None
         self._overload = Overload()
@@ -112,6 +122,9 @@ class DriveEmulator:
 
     def handle(self, frame: Frame, now: float) -> list[Frame]:
         """Every frame the node receives; returns the frames it sends in answer."""
+        if frame.cob_id == 0x080 and not frame.data and not frame.rtr and not frame.extended:
+            # a plain SYNC, the frame of every cycle: what decoding it would conclude
+            return [] if self._boot_pending else self.on_sync(now) + self._after_writes(now)
         try:
             message = decode(frame)
         except DecodeError:
@@ -129,7 +142,8 @@ class DriveEmulator:
         self._feedback = self._motor.feedback()  # the actual values at the SYNC
         self._publish(self._feedback)
         if self._nmt is NmtState.OPERATIONAL:
-            out += [f for f in (t.frame_on_sync(self._store, now) for t in self._tpdos) if f]
+            store = self._store
+            out += [f for f in (t.frame_on_sync(store, now) for t in self._sync_tpdos) if f]
             for rpdo, values in self._pending_rpdos:
                 out += self._apply_rpdo(rpdo, values, now)
         self._pending_rpdos.clear()
@@ -167,7 +181,7 @@ class DriveEmulator:
         """
         if self._last_cycle_s is None:
             self._last_cycle_s = now
-        cycle_s = sync_period_s(self._store, self._config)
+        cycle_s = self._cycle_period_s()
         silent_s = now - self._last_cycle_s
         if self._boot_pending or silent_s < max(self._config.sync_loss_s, cycle_s):
             return []
@@ -280,6 +294,8 @@ class DriveEmulator:
 
     def _after_writes(self, now: float) -> list[Frame]:
         """Side effects of object writes (SDO or RPDO), in the order they were made."""
+        if not self._written:
+            return self._event_tpdos(now)
         out: list[Frame] = []
         written, self._written[:] = list(self._written), []
         for index, _ in written:
@@ -298,11 +314,13 @@ class DriveEmulator:
     def _rebuild_pdos(self) -> None:
         self._rpdos = build_rpdos(self._store)
         self._tpdos = build_tpdos(self._store)
+        self._sync_tpdos = [t for t in self._tpdos if t.transmission_type not in EVENT_DRIVEN]
+        self._event_driven = [t for t in self._tpdos if t.transmission_type in EVENT_DRIVEN]
 
     def _event_tpdos(self, now: float) -> list[Frame]:
-        if self._nmt is not NmtState.OPERATIONAL:
+        if self._nmt is not NmtState.OPERATIONAL or not self._event_driven:
             return []
-        return [f for f in (t.frame_on_event(self._store, now) for t in self._tpdos) if f]
+        return [f for f in (t.frame_on_event(self._store, now) for t in self._event_driven) if f]
 
     # -- heartbeat consumer (CiA 301 7.2.8.3.2.2, 0x1016) ------------------------------------
 
@@ -395,11 +413,19 @@ class DriveEmulator:
 
     # -- motion --------------------------------------------------------------------------------
 
+    def _cycle_period_s(self) -> float:
+        """The SYNC period: 0x1006 (us) where the profile lists and sets it."""
+        if self._has_cycle_object:
+            micros = self._store.get_int(0x1006)
+            if micros:
+                return micros * 1e-6
+        return self._config.cycle_period_s
+
     def _run_cycle(self, now: float) -> list[Frame]:
-        cycle_s = sync_period_s(self._store, self._config)
+        cycle_s = self._cycle_period_s()
         steps = max(1, round(cycle_s / self._config.loop_period_s))
         dt_s = cycle_s / steps
-        targets = motion_targets(self._store, self._config, self._controlword)
+        targets = self._targets.targets(self._controlword)
         out: list[Frame] = []
         for _ in range(steps):
             self._motion, self._command, self._status = firmware.step(
@@ -424,8 +450,8 @@ class DriveEmulator:
         """The actual values and the statusword, as the host will read them."""
         s = self._store
         requested = s.get_int(0x6060)
-        if supported_mode(s, requested) and requested != s.get_int(0x6061):
+        if requested != s.get_int(0x6061) and supported_mode(s, requested):
             s.set(0x6061, 0, requested)
             self._motion = firmware.idle(fb)  # a new mode starts from the actual values
-        publish_actuals(s, self._config, fb)
-        s.set(0x6041, 0, statusword(self._state, self._status, self._command))
+        self._publisher.actuals(fb)
+        self._publisher.statusword(self._state, self._status, self._command)

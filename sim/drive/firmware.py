@@ -212,17 +212,15 @@ def _current_demand(
     return _velocity_loop(state, gains, command, fb, t.current_limit_a, dt_s)
 
 
-def _following(
-    state: MotionState, t: MotionTargets, fb: MotorFeedback, activity: Activity, dt_s: float
-) -> tuple[float, bool]:
-    """Time above the following-error window 0x6065 and whether it exceeds 0x6066."""
+def _following_s(
+    following_s: float, position_demand_rad: float, t: MotionTargets, fb: MotorFeedback,
+    activity: Activity, dt_s: float,
+) -> float:
+    """Time above the following-error window 0x6065 (bit 13 once above 0x6066)."""
     watched = activity is Activity.RUNNING and t.mode.controls_position
-    if not watched or abs(state.position_demand_rad - fb.position_rad) <= (
-        t.following_error_window_rad
-    ):
-        return 0.0, False
-    elapsed = state.following_error_s + dt_s
-    return elapsed, elapsed > t.following_error_timeout_s
+    if not watched or abs(position_demand_rad - fb.position_rad) <= t.following_error_window_rad:
+        return 0.0
+    return following_s + dt_s
 
 
 def _status(state: MotionState, t: MotionTargets, fb: MotorFeedback) -> MotionStatus:
@@ -262,7 +260,8 @@ def step(
 ) -> tuple[MotionState, DriveCommand, MotionStatus]:
     """One inner-loop period: the next state, the power stage's command, the status bits."""
     if activity is Activity.DISABLED:
-        state = replace(idle(feedback), setpoint_bit=targets.new_setpoint)
+        state = MotionState(feedback.position_rad, feedback.velocity_rad_s,
+                            setpoint_bit=targets.new_setpoint)  # idle(), bit 4 remembered
         return state, DriveCommand.off(), _status(state, targets, feedback)
     if activity is Activity.RUNNING and targets.mode is OperationMode.PROFILE_POSITION:
         state = _latch_setpoint(state, targets)
@@ -272,11 +271,10 @@ def step(
     )
     if targets.mode is OperationMode.CYCLIC_SYNC_TORQUE and activity is Activity.RUNNING:
         position, feedforward = feedback.position_rad, feedback.velocity_rad_s
-    state = replace(
-        state, position_demand_rad=position, velocity_demand_rad_s=feedforward,
-        integral_a=integral,
-    )
-    elapsed, _ = _following(state, targets, feedback, activity, dt_s)
-    state = replace(state, following_error_s=elapsed)
+    # the following error is measured from the new position demand (one constructor call
+    # rather than two `replace`s: this runs every inner-loop period)
+    elapsed = _following_s(state.following_error_s, position, targets, feedback, activity, dt_s)
+    state = MotionState(position, feedforward, state.target_rad, state.pending_rad, integral,
+                        state.setpoint_bit, elapsed, state.last_target_rad)
     command = DriveCommand(True, demand, targets.current_limit_a)
     return state, command, _status(state, targets, feedback)

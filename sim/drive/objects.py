@@ -75,6 +75,32 @@ def _si(store: ObjectStore, config: DriveConfig, index: int, fallback: float) ->
     return store.get_int(index) * config.si_per_unit(index)
 
 
+# Every object `motion_targets` reads.
+_TARGET_OBJECTS = (0x6061, 0x6065, 0x6066, 0x6067, 0x606D, 0x6071, 0x6073, 0x6075, 0x6076,
+                   0x607A, 0x60FF, 0x6081, 0x6083, 0x6084, 0x6085)
+
+
+class TargetCache:
+    """`motion_targets` again only when an object it reads, or the controlword, changed: the
+    host writes the same targets cycle after cycle, and converting them is most of a cycle's
+    bookkeeping."""
+
+    __slots__ = ("_config", "_key", "_read", "_store", "_targets")
+
+    def __init__(self, store: ObjectStore, config: DriveConfig) -> None:
+        self._store, self._config = store, config
+        self._read = store.reader([(i, 0) for i in _TARGET_OBJECTS if (i, 0) in store.od])
+        self._key: tuple[object, ...] | None = None
+        self._targets: MotionTargets | None = None
+
+    def targets(self, controlword: int) -> MotionTargets:
+        key = (controlword, *self._read())
+        if key != self._key or self._targets is None:
+            self._targets = motion_targets(self._store, self._config, controlword)
+            self._key = key
+        return self._targets
+
+
 def motion_targets(store: ObjectStore, config: DriveConfig, controlword: int) -> MotionTargets:
     """The firmware's targets from the objects in force (mode: 0x6061, the one displayed)."""
     count = config.rad_per_count
@@ -121,26 +147,71 @@ def _clamp(value: float, bits: int) -> int:
 
 def publish_actuals(store: ObjectStore, config: DriveConfig, fb: MotorFeedback) -> None:
     """0x6064 (counts), 0x606C (profile unit), 0x6078 (per mille of 0x6075), 0x2010 (degC)."""
-    store.set(0x6064, 0, _wrap_i32(round(fb.position_rad / config.rad_per_count)))
-    store.set(0x606C, 0, _clamp(fb.velocity_rad_s / config.si_per_unit(0x606C), 32))
-    store.set(0x6078, 0, _clamp(fb.current_a / rated_current_a(store) * 1000.0, 16))
-    if (0x2010, 0) in store.od:
-        store.set(0x2010, 0, _clamp(fb.winding_temp_c, 16))
+    Publisher(store, config).actuals(fb)
+
+
+# The actual values each cycle writes, and the range their conversion clamps them to.
+_ACTUAL_RANGES = {0x6064: (-(2**31), 2**31 - 1), 0x606C: (-(2**31), 2**31 - 1),
+                  0x6078: (-(2**15), 2**15 - 1), 0x2010: (-(2**15), 2**15 - 1),
+                  0x6041: (0, 0xFFFF)}
+
+
+class Publisher:
+    """Writes the actual values and the statusword into the store, twice a cycle.
+
+    The conversions are fixed by the configuration, so they are looked up once. Where the
+    profile's entry accepts every value the conversion can produce (`_ACTUAL_RANGES`: the
+    shipped profile's types, with no narrower limits), the writes skip the store's check; a
+    profile with narrower limits keeps it, and its EncodeError.
+    """
+
+    __slots__ = ("_count_rad", "_put", "_store", "_temperature", "_velocity_unit")
+
+    def __init__(self, store: ObjectStore, config: DriveConfig) -> None:
+        od = store.od
+        self._store = store
+        self._count_rad = config.rad_per_count
+        self._velocity_unit = config.si_per_unit(0x606C)
+        self._temperature = (0x2010, 0) in od
+        proven = all(od.entries[(index, 0)].accepts_all(*span)
+                     for index, span in _ACTUAL_RANGES.items() if (index, 0) in od)
+        self._put = store.put if proven else store.set
+
+    def actuals(self, fb: MotorFeedback) -> None:
+        put = self._put
+        put(0x6064, 0, _wrap_i32(round(fb.position_rad / self._count_rad)))
+        put(0x606C, 0, _clamp(fb.velocity_rad_s / self._velocity_unit, 32))
+        put(0x6078, 0, _clamp(fb.current_a / rated_current_a(self._store) * 1000.0, 16))
+        if self._temperature:
+            put(0x2010, 0, _clamp(fb.winding_temp_c, 16))
+
+    def statusword(self, state: PowerState, status: MotionStatus, command: DriveCommand) -> None:
+        self._put(0x6041, 0, statusword(state, status, command))
+
+
+_REMOTE = int(Statusword.REMOTE)
+_VOLTAGE_ENABLED = int(Statusword.VOLTAGE_ENABLED)
+_TARGET_REACHED = int(Statusword.TARGET_REACHED)
+_INTERNAL_LIMIT_ACTIVE = int(Statusword.INTERNAL_LIMIT_ACTIVE)
+_MODE_SPECIFIC_12 = int(Statusword.MODE_SPECIFIC_12)
+_MODE_SPECIFIC_13 = int(Statusword.MODE_SPECIFIC_13)
 
 
 def statusword(state: PowerState, status: MotionStatus, command: DriveCommand) -> int:
-    """0x6041: the state's coding (protocol's table) and the bits the motion side decides."""
-    bits = Statusword.REMOTE
+    """0x6041: the state's coding (protocol's table) and the bits the motion side decides.
+
+    Plain ints, not `Statusword` flags: this runs twice a cycle per drive."""
+    bits = _REMOTE
     if state in ENABLED_STATES or state is PowerState.SWITCHED_ON:
-        bits |= Statusword.VOLTAGE_ENABLED
+        bits |= _VOLTAGE_ENABLED
     if state is PowerState.OPERATION_ENABLED:
         if status.target_reached:
-            bits |= Statusword.TARGET_REACHED
+            bits |= _TARGET_REACHED
         # the current loop sits at 0x6073: the force limit is what holds the shaft
         if command.enabled and abs(command.current_demand_a) >= command.current_limit_a:
-            bits |= Statusword.INTERNAL_LIMIT_ACTIVE
+            bits |= _INTERNAL_LIMIT_ACTIVE
         if status.mode_bit_12:
-            bits |= Statusword.MODE_SPECIFIC_12
+            bits |= _MODE_SPECIFIC_12
         if status.following_error:
-            bits |= Statusword.MODE_SPECIFIC_13
-    return statusword_for(state, int(bits))
+            bits |= _MODE_SPECIFIC_13
+    return statusword_for(state, bits)

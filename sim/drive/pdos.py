@@ -9,14 +9,17 @@ the SYNC after a change (acyclic synchronous), 254/255 on change (respecting the
 
 from __future__ import annotations
 
+import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from protocol.frame import Frame
+from protocol.od import Value
 from protocol.pdo import PdoKind, PdoMapping
 from protocol.store import ObjectStore
 
 PDO_PARAMETER_RANGE = range(0x1400, 0x1C00)  # communication and mapping parameters, RPDO + TPDO
-_EVENT_DRIVEN = (254, 255)
+EVENT_DRIVEN = (254, 255)
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,13 +44,28 @@ class Tpdo:
     syncs: int = 0
     last_data: bytes | None = None
     last_sent_s: float = field(default=float("-inf"))
+    # The mapped values as they are now, and one struct for them (None: not byte-aligned).
+    _values: Callable[[], tuple[Value, ...]] | None = field(default=None, repr=False)
+    _pack: Callable[..., bytes] | None = field(default=None, repr=False)
 
     def data(self, store: ObjectStore) -> bytes:
+        """The mapped objects packed; EncodeError (or TypeError) as `PdoMapping.encode` has it.
+
+        Each SYNC packs with one precompiled struct: a stored value is valid for its object,
+        and the mapping's fields have its objects' sizes and signs (the store checked that when
+        the mapping was written), so only a profile whose mapping disagrees can fail to pack;
+        then the checked encoding below raises what it always did.
+        """
+        if self._pack is not None and self._values is not None:
+            try:
+                return self._pack(*self._values())
+            except struct.error:
+                pass
         return self.mapping.encode([store.get_int(*key) for key in self.keys])
 
     def frame_on_sync(self, store: ObjectStore, now: float) -> Frame | None:
         """The frame this SYNC owes, if any."""
-        if self.transmission_type in _EVENT_DRIVEN:
+        if self.transmission_type in EVENT_DRIVEN:
             return None
         data = self.data(store)
         if self.transmission_type == 0:
@@ -62,7 +80,7 @@ class Tpdo:
 
     def frame_on_event(self, store: ObjectStore, now: float) -> Frame | None:
         """An event-driven TPDO's frame when its data changed or its event timer ran out."""
-        if self.transmission_type not in _EVENT_DRIVEN:
+        if self.transmission_type not in EVENT_DRIVEN:
             return None
         data = self.data(store)
         elapsed = now - self.last_sent_s
@@ -73,6 +91,18 @@ class Tpdo:
     def _sent(self, data: bytes, now: float) -> Frame:
         self.last_data, self.last_sent_s = data, now
         return Frame(self.cob_id, data)
+
+
+_STRUCT_CODES = {(8, False): "B", (8, True): "b", (16, False): "H", (16, True): "h",
+                 (32, False): "I", (32, True): "i", (64, False): "Q", (64, True): "q"}
+
+
+def _packer(mapping: PdoMapping) -> Callable[..., bytes] | None:
+    """One struct for the whole mapping, as `PdoMapping` packs it; None if not byte-aligned."""
+    codes = [_STRUCT_CODES.get((e.bit_length, e.signed)) for e in mapping.entries]
+    if not all(codes):
+        return None
+    return struct.Struct("<" + "".join(c for c in codes if c)).pack
 
 
 def _keys(mapping: PdoMapping) -> tuple[tuple[int, int], ...]:
@@ -105,10 +135,13 @@ def build_tpdos(store: ObjectStore) -> list[Tpdo]:
         mapping = store.pdo_mapping(kind)
         if store.pdo_valid(kind) and mapping.entries:
             index = kind.communication_index
+            keys = _keys(mapping)
+            packer = _packer(mapping)
             tpdos.append(Tpdo(
-                kind, store.pdo_cob_id(kind), mapping, _keys(mapping),
+                kind, store.pdo_cob_id(kind), mapping, keys,
                 store.transmission_type(kind),
                 inhibit_s=_optional(store, index, 3) * 100e-6,
                 event_s=_optional(store, index, 5) * 1e-3,
+                _values=store.reader(keys) if packer is not None else None, _pack=packer,
             ))
     return tpdos
