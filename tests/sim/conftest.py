@@ -1,5 +1,6 @@
-"""The simulator as a test peer, two ways: in this process on a `virtual` bus, or as a user runs
-it, `linkgrip bus-hub` and `linkgrip sim` subprocesses on a `unixcan` channel (stopped by PID).
+"""The simulator as a test peer, two ways: in this process on a `LocalCanBus` channel (one
+event loop, no reader threads; test_node.py keeps python-can's `virtual`), or as a user runs it,
+`linkgrip bus-hub` and `linkgrip sim` subprocesses on a `unixcan` channel (stopped by PID).
 
 Either way the test gets a host bus, can restart the simulator, and reads the truth at the end
 (in-process from `SimNode.truth()`, across processes from the simulator's truth MCAP file).
@@ -24,6 +25,7 @@ import pytest
 from sim.node import Clock, SimNode
 from sim.scene import load_scene
 from sim.truth import Truth, read_truth
+from sim.unixcan.local import LocalCanBus
 
 _CHANNELS = itertools.count()
 LINKGRIP = shutil.which("linkgrip", path=str(Path(sys.executable).parent)) or "linkgrip"
@@ -35,14 +37,14 @@ def unique_channel(tag: str) -> str:
 
 
 class InProcessPeer:
-    """A `SimNode` task on a `virtual` channel shared with the host bus."""
+    """A `SimNode` task on a `LocalCanBus` channel shared with the host bus."""
 
     boot_timeout_s = 5.0
 
     def __init__(self, channel: str, scene: Path, clock: Clock, sync_timeout_s: float) -> None:
         self._channel, self._scene, self._clock = channel, scene, clock
         self._sync_timeout_s = sync_timeout_s
-        self.host_bus = can.Bus(interface="virtual", channel=channel)
+        self.host_bus: can.BusABC = LocalCanBus(channel=channel)
         self._bus: can.BusABC | None = None
         self._node: SimNode | None = None
         self._task: asyncio.Task[None] | None = None
@@ -54,7 +56,7 @@ class InProcessPeer:
         return self._node
 
     async def start(self) -> None:
-        self._bus = can.Bus(interface="virtual", channel=self._channel)
+        self._bus = LocalCanBus(channel=self._channel)
         self._node = SimNode(
             load_scene(self._scene),
             self._bus,
