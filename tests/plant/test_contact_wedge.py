@@ -1,0 +1,114 @@
+"""The contact-lift pinch at the plant level: pads riding the table squeeze a coin.
+
+The fingertips slide on the table (the springs twist: theta4 leaves its stopper) until the pads
+meet the coin's edges; then motor 1 pushes at a current limit. The self-locking worm holds
+any load, but it can only *advance* against a load its motor can push: so the theta1 torque the
+contacts put on a finger (the load the worm holds) ends at about what the limit gives at the
+wheel, plus what the slow approach's momentum adds. A plant that makes more force than that out
+of a modest torque is creating energy (the session before found 31-49 N for 3 N in the
+end-to-end contact-lift, this file's first test found where).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from sim.drive.plant_io import DriveCommand
+from sim.model.params import load_params
+from sim.plant import load_actuators
+from sim.plant.bodies import Fixture, FreeObject
+from sim.plant.contact import HalfPlane, thin_plate
+from sim.plant.coupling import PartyKind
+from sim.plant.finger import finger_terms, point_jacobian
+from sim.plant.gripper import (
+    GripperState,
+    PlantParams,
+    StepTruth,
+    initial_state,
+    plant_params,
+    step,
+)
+
+ACTUATORS = load_actuators()
+GRIPPER = load_params()
+LIMIT_A = 0.164  # the pinch's limit for 3 N in the end-to-end contact-lift
+TABLE_Y = 0.150  # coin_table.yaml: the pads meet the table at theta1 = -3 deg, the coin at 17.1
+COIN = FreeObject("coin", thin_plate((0.0, TABLE_Y - 0.000875), 0.02426, 0.00175, 0.0),
+                  0.00567, 0.00567 * 0.02426**2 / 12.0, 0.8)  # fmt: skip
+DT = 1e-3
+
+
+def distal_hold(theta3: float, speed: float) -> DriveCommand:
+    """The distal drives hold theta3 = -45 deg (a stiff P loop on the current)."""
+    demand = 5.0 * (-math.pi / 4 - theta3) - 0.2 * speed
+    return DriveCommand(True, max(-0.35, min(0.35, demand)), 0.35)
+
+
+def wheel_capacity_nm() -> float:
+    """The most theta1 torque per finger motor 1 can push through the worm at LIMIT_A."""
+    close = ACTUATORS.close
+    motor_nm = close.motor.torque_constant_nm_per_a * LIMIT_A
+    wheel_nm = motor_nm * close.gearhead.ratio * close.gearhead.efficiency
+    return wheel_nm * close.worm.ratio * close.worm.forward_efficiency / 2.0
+
+
+def normal_theta1_load_nm(params: PlantParams, state: GripperState, truth: StepTruth) -> float:
+    """The theta1 torque the right finger's contacts put on it through their normal forces
+    alone (J_1 . f_n n, summed; positive resists the closing). Not the friction: regularised
+    Coulomb friction is viscous below its slip speed, so a steady push creeps through it."""
+    f = state.right
+    q = (state.theta1_rad, f.theta3_rad, f.theta4_rad)
+    terms = finger_terms(params.fingers[1], params.geometry, q, (0.0, 0.0, 0.0))
+    half = params.gripper.palm_spacing_m / 2.0
+    load = 0.0
+    for c in truth.contacts:
+        if c.on.kind is not PartyKind.FINGER or c.on.index != 1 or c.on.link is None:
+            continue
+        local = (c.point_m[0] - half, c.point_m[1])  # the palm did not move
+        jx, jy = point_jacobian(params.fingers[1], terms, c.on.link, local)
+        load -= c.normal_n * (jx[0] * c.normal[0] + jy[0] * c.normal[1])
+    return load
+
+
+def pinch() -> tuple[PlantParams, GripperState, StepTruth]:
+    """Close quickly onto the table, slide slowly (0.005 rad/s, about 0.5 mm/s at the pads)
+    onto the coin, then push at LIMIT_A for a second."""
+    surface = HalfPlane((0.0, TABLE_Y), (0.0, -1.0))  # the fingers point down, along +y
+    params = plant_params(GRIPPER, ACTUATORS, fixtures=[Fixture("table", surface, 0.4)],
+                          objects=[COIN])  # fmt: skip
+    state = initial_state(params, math.radians(-10.0), -math.pi / 4)
+    truth: StepTruth | None = None
+    touched_s: float | None = None
+    while touched_s is None or state.time_s < touched_s + 1.0:
+        fast = state.theta1_rad < math.radians(16.7)
+        speed = 0.3 if fast else 0.005
+        demand = LIMIT_A if touched_s is not None else 40.0 * (speed - state.theta1_rad_s)
+        close = DriveCommand(True, max(-LIMIT_A, min(LIMIT_A, demand)), LIMIT_A)
+        commands = (close, distal_hold(state.left.theta3_rad, state.left.theta3_rad_s),
+                    distal_hold(state.right.theta3_rad, state.right.theta3_rad_s))  # fmt: skip
+        state, truth = step(params, state, commands, DT)
+        if touched_s is None and any(c.against.kind.name == "OBJECT" for c in truth.contacts):
+            touched_s = state.time_s
+        assert state.time_s < 6.0, "the pads never met the coin"
+    assert truth is not None
+    return params, state, truth
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "sim/plant/chains.py `_wheel` reduces a finger to its wheel with theta4 free, at theta4's "
+        "explicit acceleration (1e4 rad/s^2 under a stiff pad contact: the implicit update then "
+        "hardly moves it), which through m14 pulls the wheel closed whenever friction, zero at "
+        "rest, leaves theta4 unbalanced: the chain restarts every other step and squeezes 45 N "
+        "(8x what the motor can push). Fixed by holding theta4's acceleration in the reduction "
+        "(the contact-lift report has the change)"
+    ),
+)
+def test_the_pinch_on_the_table_ends_at_what_the_motor_can_push() -> None:
+    params, state, truth = pinch()
+    assert state.right.theta4_rad > GRIPPER.finger.geometry.theta4_min_rad + math.radians(5.0)
+    load = normal_theta1_load_nm(params, state, truth)
+    assert 0.7 * wheel_capacity_nm() < load < 1.35 * wheel_capacity_nm()
