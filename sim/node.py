@@ -121,6 +121,7 @@ class _Plant:
         self.state: GripperState = dataclasses.replace(start, left=left)
         self.last: StepTruth | None = None
         self._last_start_s = 0.0
+        self.busy_s = 0.0  # wall time spent stepping (the node's statistics)
         self.commands = [DriveCommand.off(), DriveCommand.off(), DriveCommand.off()]
         # each drive measures twice a cycle, the state unchanged in between for most reads
         self._measured: tuple[GripperState, list[MotorFeedback | None]] = (self.state, [None] * 3)
@@ -162,9 +163,11 @@ class _Plant:
     def advance(self, dt_s: float) -> None:
         steps = max(1, math.ceil(dt_s / _MAX_PLANT_STEP_S - 1e-9))
         commands = (self.commands[0], self.commands[1], self.commands[2])
+        began = time.perf_counter()
         for _ in range(steps):
             self._last_start_s = self.state.time_s
             self.state, self.last = step(self.params, self.state, commands, dt_s / steps)
+        self.busy_s += time.perf_counter() - began
 
     def truth(self) -> Truth:
         s = self.state
@@ -339,10 +342,11 @@ class SimNode:
         self._plant.restage(scene)
 
     def statistics(self) -> dict[str, float]:
-        """Frames in and out, plant time, whether it runs on, and the wall time it was busy."""
+        """Frames in and out, plant time, whether it runs on, the wall time it was busy
+        handling frames and timers, and the part of that spent stepping the plant."""
         return {"frames_in": self._frames_in, "frames_out": self._frames_out,
                 "plant_time_s": self._now, "running_on": float(self._running_on),
-                "busy_s": self._busy_s}
+                "busy_s": self._busy_s, "plant_busy_s": self._plant.busy_s}
 
     async def run(self) -> None:
         """Serve the bus until `close()`: power-on boot-up, then every frame and every timer.
