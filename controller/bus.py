@@ -48,6 +48,9 @@ _CAN_ERR_CRTL_PASSIVE = 0x10 | 0x20
 # How long the Notifier's reader thread (interfaces without fileno(), e.g. `virtual`) blocks in
 # recv(); it bounds how long closing the bus takes, not the reception latency.
 _READER_TIMEOUT_S = 0.02
+# Frames read per wake-up of the loop's reader: a cycle's burst (6 TPDOs and a heartbeat or
+# two), bounded so that a flooded bus still lets the cycle's timer and the RPC server run.
+_DRAIN_FRAMES = 16
 
 
 class BusError(DriveError, OSError):
@@ -145,15 +148,23 @@ class _Counters:
 
 
 class _LoopNotifier(can.Notifier):
-    """A Notifier whose fd-based reader (socketcan, unixcan) reports recv() errors like its thread.
+    """A Notifier whose fd-based reader (socketcan, unixcan) reports recv() errors like its
+    thread, and reads every frame already queued when the descriptor becomes readable.
 
-    python-can's own `_on_message_available` lets an exception escape to the loop's exception
-    handler, where nobody would count it; the thread-based reader already calls `on_error`.
+    python-can's own `_on_message_available` reads one message per wake-up and lets an
+    exception escape to the loop's exception handler, where nobody would count it (the
+    thread-based reader already calls `on_error`). A cycle's TPDOs come in a burst: one loop
+    turn (an epoll_wait and the loop's bookkeeping) per frame was a large share of the host's
+    time per cycle. At most `_DRAIN_FRAMES` a turn, so that a flood cannot hold the loop.
     """
 
     def _on_message_available(self, bus: can.BusABC) -> None:
         try:
-            super()._on_message_available(bus)
+            for _ in range(_DRAIN_FRAMES):
+                msg = bus.recv(0)
+                if msg is None:
+                    return
+                self._on_message_received(msg)
         except can.CanError as exc:
             self._on_error(exc)
 

@@ -32,6 +32,7 @@ from controller.bus import BusError, BusEvent, BusEventKind, CanBus
 from controller.config import CycleConfig, HeartbeatConfig, Pacing
 from controller.drive import DriveCommand, DriveFeedback, DriveHandle, NodeEvent, NodeEventKind
 from controller.errors import DriveError
+from controller.wall_timer import WallTimer
 from protocol import Frame, Heartbeat, NmtState, Sync
 from protocol.busload import BusLoad, check_bus_load, cycle_load
 from protocol.cia402 import PowerState
@@ -89,12 +90,6 @@ class CycleStatistics:
     frames_out: int
     bus_errors: int
     garbage_frames: int
-
-
-def _wake(future: asyncio.Future[None]) -> None:
-    # the timer may fire in the same loop turn as a cancellation of the waiting task
-    if not future.done():
-        future.set_result(None)
 
 
 def _host_heartbeat_frame(host_node_id: int) -> Frame:
@@ -299,27 +294,23 @@ class Cycle:
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()
         period = self.config.period_s
-        self._started_s = deadline = loop.time()
-        while self._running:
-            lateness = loop.time() - deadline
-            start = loop.time()
-            now_s = self._cycles * period if self.config.pacing is Pacing.LOCKSTEP else start
-            self._cycle(now_s)
-            self._times.append(loop.time() - start)
-            self._cycles += 1
-            self._wake_cycle_waiters()
-            if self.config.pacing is Pacing.LOCKSTEP:
-                await self._wait_feedback()
-                deadline = loop.time()
-                continue
-            self._lateness.append(lateness)
-            deadline = self._pace(deadline + period, lateness, now_s)
-            wake: asyncio.Future[None] = loop.create_future()
-            timer = loop.call_at(deadline, _wake, wake)
-            try:
-                await wake
-            finally:
-                timer.cancel()
+        async with WallTimer() as timer:
+            self._started_s = deadline = loop.time()
+            while self._running:
+                lateness = loop.time() - deadline
+                start = loop.time()
+                now_s = self._cycles * period if self.config.pacing is Pacing.LOCKSTEP else start
+                self._cycle(now_s)
+                self._times.append(loop.time() - start)
+                self._cycles += 1
+                self._wake_cycle_waiters()
+                if self.config.pacing is Pacing.LOCKSTEP:
+                    await self._wait_feedback()
+                    deadline = loop.time()
+                    continue
+                self._lateness.append(lateness)
+                deadline = self._pace(deadline + period, lateness, now_s)
+                await timer.wait_until(deadline)
 
     def _pace(self, deadline: float, lateness: float, now_s: float) -> float:
         """The next deadline; counts a missed slot as an overrun and faults on a run of them
@@ -335,8 +326,7 @@ class Cycle:
                             now_s)  # fmt: skip
         else:
             self._overrun_run = 0
-        # Less than a period behind (the loop's timers wake up to 1 ms late: epoll counts
-        # whole milliseconds), the next cycle runs at once and the rate holds; further
+        # Less than a period behind, the next cycle runs at once and the rate holds; further
         # behind, the slots already missed are skipped rather than sent in a burst.
         now = self.bus.now()
         if now > deadline + period:

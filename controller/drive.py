@@ -436,6 +436,12 @@ class DriveHandle:
         self.bus, self.node_id, self.profile, self.layout = bus, node_id, profile, layout
         self.sdo = SdoChannel(bus, node_id, timeout_s=sdo_timeout_s, retries=sdo_retries)
         self._rpdos = [(spec, spec.mapping(profile)) for spec in layout.rpdos]
+        self._rpdo_encoders = [
+            (spec.kind.cob_id(node_id), mapping.encode, tuple(i for i, _ in spec.objects))
+            for spec, mapping in self._rpdos
+        ]
+        self._rpdo_command: DriveCommand | None = None  # the command _rpdo_frames carry
+        self._rpdo_frames: list[Frame] = []
         self._assembler = _FeedbackAssembler(layout, profile, node_id)
         self._velocity_scale = self._unit_scale(VELOCITY_ACTUAL)
         self._target_velocity_scale = (
@@ -498,13 +504,16 @@ class DriveHandle:
 
     def make_rpdos(self, command: DriveCommand) -> list[Frame]:
         """The layout's RPDOs carrying `command` (CiA 301 7.2.2; objects per CiA 402)."""
-        values = self._rpdo_values(command)
-        return [
-            Frame(
-                spec.kind.cob_id(self.node_id), mapping.encode([values[i] for i, _ in spec.objects])
-            )
-            for spec, mapping in self._rpdos
-        ]
+        # the cycle sends every drive's command every period, mostly unchanged (holding,
+        # standing still, quick-stopped): its frames are kept until the command changes
+        if command != self._rpdo_command:
+            values = self._rpdo_values(command)
+            self._rpdo_frames = [
+                Frame(cob_id, encode([values[i] for i in indices]))
+                for cob_id, encode, indices in self._rpdo_encoders
+            ]
+            self._rpdo_command = command
+        return list(self._rpdo_frames)
 
     def make_quick_stop(self, command: DriveCommand | None = None) -> list[Frame]:
         """RPDOs with the quick stop controlword (CiA 402 transition 11)."""
@@ -587,6 +596,7 @@ class DriveHandle:
         await self._wait(booted, boot_timeout_s, "boot-up after reset communication")
         self.identity = await self.read_identity()
         self._rated_current_a = await self.read_int(RATED_CURRENT) / 1000.0
+        self._rpdo_command = None  # 0x6073 is per mille of this drive's rated current
         for write in pdo_configuration(self.layout, self.profile, self.node_id):
             await self.sdo.download(write.index, write.subindex, write.data)
         await self.write(PRODUCER_HEARTBEAT, 0, round(heartbeat.drive_producer_period_s * 1e3))

@@ -181,3 +181,29 @@ async def test_a_vanished_unixcan_hub_is_a_receive_and_a_send_failure(
             assert isinstance(event, BusEvent) and event.kind is BusEventKind.SEND_FAILED
             stats = bus.statistics()
             assert (stats.receive_errors, stats.send_errors, stats.bus_errors) == (1, 1, 2)
+
+
+async def test_a_burst_over_unixcan_arrives_whole_and_in_order(
+    channel: str, no_leaks: None
+) -> None:
+    # more frames than one wake-up of the fd reader takes: the rest come with the next ones
+    sent = [Frame(0x181, i.to_bytes(2, "little")) for i in range(100)]
+    with running_hub(channel, log_level="warning"):
+        async with (
+            CanBus(interface="unixcan", channel=channel) as host,
+            CanBus(interface="unixcan", channel=channel) as peer,
+        ):
+            received: list[Frame] = []
+            done = asyncio.get_running_loop().create_future()
+
+            def on_frame(frame: Frame) -> None:
+                received.append(frame)
+                if len(received) == len(sent) and not done.done():
+                    done.set_result(None)
+
+            host.subscribe(0x181, on_frame)
+            peer.send_many(sent)
+            async with asyncio.timeout(5.0):
+                await done
+    assert received == sent
+    assert host.statistics().frames_in == len(sent)

@@ -169,6 +169,20 @@ def test_rpdos_carry_the_command_in_the_layout_order() -> None:
     assert handle.make_nmt(NmtCommand.RESET_COMMUNICATION) == Frame(0x000, b"\x82\x02")
 
 
+def test_rpdos_follow_every_change_of_the_command() -> None:
+    # the frames of an unchanged command are reused from cycle to cycle
+    handle = DriveHandle(CanBus(interface="virtual"), 2, PROFILE)
+    hold = DriveCommand(controlword=0x0F, target_position_counts=-2, current_limit_a=0.5)
+    first = handle.make_rpdos(hold)
+    first.append(Frame(0x080))  # a caller's list is its own
+    assert handle.make_rpdos(hold) == first[:2]
+    moved = handle.make_rpdos(DriveCommand(controlword=0x0F, target_position_counts=3,
+                                           current_limit_a=0.5))  # fmt: skip
+    assert moved[0] == Frame(0x202, bytes.fromhex("0F00F40103000000"))
+    assert handle.make_quick_stop(hold)[0] == Frame(0x202, bytes.fromhex("0200F401FEFFFFFF"))
+    assert handle.make_rpdos(hold) == first[:2]
+
+
 def test_quick_stop_keeps_the_target_and_clears_the_quick_stop_bit() -> None:
     handle = DriveHandle(CanBus(interface="virtual"), 2, PROFILE)
     frames = handle.make_quick_stop(DriveCommand(target_position_counts=7, current_limit_a=0.1))
