@@ -55,6 +55,7 @@ from sim.drive.plant_io import DriveCommand, MotorFeedback, MotorPort
 from sim.drive.protection import IMMEDIATE, Overload, fault_for, persists
 
 _EMCY_STATES = (NmtState.PRE_OPERATIONAL, NmtState.OPERATIONAL)
+_STOPPING = (PowerState.FAULT_REACTION_ACTIVE, PowerState.QUICK_STOP_ACTIVE)
 _SDO_TIMEOUT_S = 1.0  # a segmented transfer silent this long is aborted
 _MAX_FREE_RUN_CYCLES = 100  # per tick: a late tick catches up over several
 
@@ -401,6 +402,8 @@ class DriveEmulator:
 
     def _stop_events(self, status: MotionStatus) -> None:
         """The drive events that end a quick stop (12, option 0..4) or a fault reaction (14)."""
+        if self._state not in _STOPPING:
+            return  # nothing to end (the common case, checked first: this runs every period)
         stopped = status.at_standstill or self._activity() is Activity.DISABLED
         if not stopped:
             return

@@ -27,7 +27,8 @@ class Overload:
     excess_a2s: float = 0.0
 
     def step(self, current_a: float, rated_a: float, dt_s: float) -> Overload:
-        return Overload(max(0.0, self.excess_a2s + (current_a**2 - rated_a**2) * dt_s))
+        excess = max(0.0, self.excess_a2s + (current_a**2 - rated_a**2) * dt_s)
+        return self if excess == self.excess_a2s else Overload(excess)  # mostly 0 -> 0
 
     def tripped(self, p: Protection, current_a: float, rated_a: float) -> bool:
         budget = (p.overload_factor**2 - 1.0) * rated_a**2 * p.overload_time_s
