@@ -209,6 +209,9 @@ class _Run:
     cpu: float  # this process's CPU time per second of wall time (1.0 = one core)
     cpu_per_cycle_s: float  # the same per cycle run: robust to a loaded machine's lost cycles
     sim_cpu: float  # the simulator process's, likewise
+    hub_cpu: float  # the unixcan hub's, likewise
+    cpu_wait: float  # this process's time runnable but waiting for a CPU, per second of wall
+    load_1min: float  # the machine's load average at the end of the run
     recorded: int
 
 
@@ -218,7 +221,42 @@ def _process_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-async def _measure(channel: str, period_s: float, record_to: Path | None, sim_pid: int) -> _Run:
+def _run_queue_wait_s() -> float:
+    """How long this process has been runnable but not running, from /proc (Linux schedstat);
+    0 where the kernel does not keep it."""
+    try:
+        return int(Path("/proc/self/schedstat").read_text().split()[1]) / 1e9
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class _Counters:
+    """The clocks a run is measured with: a 1 kHz cycle on two shared cores competes with the
+    simulator, the hub and everything else the machine runs."""
+
+    wall_s: float
+    cpu_s: float
+    sim_cpu_s: float
+    hub_cpu_s: float
+    cpu_wait_s: float
+
+    @classmethod
+    def read(cls, sim_pid: int, hub_pid: int) -> _Counters:
+        return cls(time.perf_counter(), time.process_time(), _process_cpu_s(sim_pid),
+                   _process_cpu_s(hub_pid), _run_queue_wait_s())  # fmt: skip
+
+    def __sub__(self, before: _Counters) -> _Counters:
+        return _Counters(*(a - b for a, b in zip(self._values(), before._values(), strict=True)))
+
+    def _values(self) -> tuple[float, ...]:
+        return self.wall_s, self.cpu_s, self.sim_cpu_s, self.hub_cpu_s, self.cpu_wait_s
+
+
+async def _measure(
+    channel: str, period_s: float, record_to: Path | None, peers: tuple[int, int]
+) -> _Run:
+    """One run; `peers` are the simulator's and the hub's process ids."""
     recorder = None if record_to is None else SessionRecorder(record_to.open("wb"), path=record_to)
     async with CanBus(interface="unixcan", channel=channel) as bus:
         if recorder is not None:
@@ -238,21 +276,16 @@ async def _measure(channel: str, period_s: float, record_to: Path | None, sim_pi
             cycle.start()
             await cycle.wait_cycles(round(0.5 / period_s))  # settle
             cycle.restart_statistics()
-            cpu0, wall0, stats0 = time.process_time(), time.perf_counter(), cycle.statistics()
-            sim0 = _process_cpu_s(sim_pid)
+            before, stats0 = _Counters.read(*peers), cycle.statistics()
             await cycle.wait_cycles(round(RUN_S / period_s))
-            sim_cpu = _process_cpu_s(sim_pid) - sim0
-            cpu, wall, stats = (
-                time.process_time() - cpu0,
-                time.perf_counter() - wall0,
-                cycle.statistics(),
-            )
+            used, stats = _Counters.read(*peers) - before, cycle.statistics()
     recorded = 0
     if recorder is not None:
         recorder.close()
         recorded = recorder.statistics().messages_written
+    wall, cycles = used.wall_s, stats.cycles - stats0.cycles
     return _Run(
-        rate_hz=(stats.cycles - stats0.cycles) / wall,
+        rate_hz=cycles / wall,
         p50_s=stats.cycle_time_p50_s,
         p99_s=stats.cycle_time_p99_s,
         max_s=stats.cycle_time_max_s,
@@ -260,9 +293,12 @@ async def _measure(channel: str, period_s: float, record_to: Path | None, sim_pi
         overruns_per_min=(stats.overruns - stats0.overruns) / wall * 60.0,
         missed_feedback=stats.missed_feedback - stats0.missed_feedback,
         faults=stats.faults,
-        cpu=cpu / wall,
-        cpu_per_cycle_s=cpu / max(1, stats.cycles - stats0.cycles),
-        sim_cpu=sim_cpu / wall,
+        cpu=used.cpu_s / wall,
+        cpu_per_cycle_s=used.cpu_s / max(1, cycles),
+        sim_cpu=used.sim_cpu_s / wall,
+        hub_cpu=used.hub_cpu_s / wall,
+        cpu_wait=used.cpu_wait_s / wall,
+        load_1min=os.getloadavg()[0],
         recorded=recorded,
     )
 
@@ -312,7 +348,7 @@ async def _serve(channel: str, period_s: float, echo: bool) -> None:
         await stop.wait()
 
 
-def _one(channel: str, rate_hz: int, record_to: Path | None, *, echo: bool) -> _Run:
+def _one(channel: str, hub_pid: int, rate_hz: int, record_to: Path | None, *, echo: bool) -> _Run:
     period_s = 1.0 / rate_hz
     command = _serve_command(channel, period_s, echo)
     sim = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
@@ -320,7 +356,7 @@ def _one(channel: str, rate_hz: int, record_to: Path | None, *, echo: bool) -> _
         assert sim.stdout is not None
         if sim.stdout.readline().strip() != "ready":
             raise RuntimeError("the simulator process did not start")
-        return asyncio.run(_measure(channel, period_s, record_to, sim.pid))
+        return asyncio.run(_measure(channel, period_s, record_to, (sim.pid, hub_pid)))
     finally:
         sim.terminate()
         sim.wait(timeout=10)
@@ -329,11 +365,12 @@ def _one(channel: str, rate_hz: int, record_to: Path | None, *, echo: bool) -> _
 def run() -> list[Result]:
     results: list[Result] = []
     channel = f"bench-cycle-{os.getpid()}"
-    with running_hub(channel, log_level="warning"), tempfile.TemporaryDirectory() as tmp:
+    with running_hub(channel, log_level="warning") as hub, tempfile.TemporaryDirectory() as tmp:
         for rate_hz in RATES_HZ:
-            plain = _one(channel, rate_hz, None, echo=True)
-            recording = _one(channel, rate_hz, Path(tmp) / f"bench-{rate_hz}.mcap", echo=True)
-            emulated = _one(channel, rate_hz, None, echo=False)
+            plain = _one(channel, hub.pid, rate_hz, None, echo=True)
+            recording = _one(channel, hub.pid, rate_hz, Path(tmp) / f"bench-{rate_hz}.mcap",
+                             echo=True)  # fmt: skip
+            emulated = _one(channel, hub.pid, rate_hz, None, echo=False)
             results += _results(rate_hz, plain, recording, emulated)
     return results
 
@@ -353,6 +390,12 @@ def _results(rate_hz: int, plain: _Run, recording: _Run, emulated: _Run) -> list
         Result(f"{name}, echo peer: overruns", plain.overruns_per_min, "per min"),
         Result(f"{name}, echo peer: host CPU", plain.cpu * 100, "% core"),
         Result(f"{name}, echo peer: host CPU per cycle", plain.cpu_per_cycle_s * 1e6, "us"),
+        Result(f"{name}, echo peer: host CPU per cycle / period",
+               plain.cpu_per_cycle_s * rate_hz * 100, "%"),
+        Result(f"{name}, echo peer: host waiting for a CPU", plain.cpu_wait * 100, "% wall"),
+        Result(f"{name}, echo peer: echo peer CPU", plain.sim_cpu * 100, "% core"),
+        Result(f"{name}, echo peer: hub CPU", plain.hub_cpu * 100, "% core"),
+        Result(f"{name}, echo peer: machine load (1 min)", plain.load_1min, "of 2 cpus"),
         Result(f"{name}, echo peer: host CPU per cycle, recording",
                recording.cpu_per_cycle_s * 1e6, "us"),
         Result(f"{name}, echo peer: recording CPU cost", ratio, "x", "< 1.10",
@@ -366,6 +409,9 @@ def _results(rate_hz: int, plain: _Run, recording: _Run, emulated: _Run) -> list
                "drive-cycles"),
         Result(f"{name}, emulated drives: host CPU", emulated.cpu * 100, "% core"),
         Result(f"{name}, emulated drives: simulator CPU", emulated.sim_cpu * 100, "% core"),
+        Result(f"{name}, emulated drives: hub CPU", emulated.hub_cpu * 100, "% core"),
+        Result(f"{name}, emulated drives: host waiting for a CPU", emulated.cpu_wait * 100,
+               "% wall"),
     ]  # fmt: skip
 
 
