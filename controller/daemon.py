@@ -28,7 +28,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from controller.bus import CanBus, Direction
+from controller.bus import CanBus
 from controller.config import LinkgripConfig
 from controller.core import (
     Action,
@@ -55,10 +55,11 @@ from controller.core import (
     Tick,
     Transitioned,
 )
+from controller.corelog import encode_input, encode_output, input_document, output_document
 from controller.cycle import Cycle, Fault, FaultKind
 from controller.drive import DriveCommand, DriveFeedback, DriveHandle
 from controller.errors import CommandRefused, DriveError, GripperError, InvalidParameter
-from controller.foxglove import finger_scene
+from controller.foxglove import SceneEncoder
 from controller.gripper_setup import CORE_LAYOUT, core_setup
 from controller.plans import Axis
 from controller.profile import load_drive_profile
@@ -66,7 +67,6 @@ from controller.recorder import SessionRecorder, open_session
 from controller.rpc import Method, Param, RpcServer
 from controller.schemas import LogLevel
 from controller.state_machine import State
-from protocol.frame import Frame
 from protocol.od import ObjectDictionary
 from sim.model.params import GripperParams, load_params
 
@@ -75,7 +75,7 @@ __all__ = ["Daemon", "input_document", "output_document"]
 _log = logging.getLogger(__name__)
 
 STATUS_PERIOD_S = 0.05  # status to subscribers and to the log at 20 Hz
-DRIVE_STATE_EVERY = 5  # /drive/state every 5th cycle (100 Hz at 2 ms)
+DRIVE_STATE_PERIOD_S = 0.01  # /drive/state at 100 Hz, whatever the cycle period
 ROLES = ("close", "left", "right")
 _FAULT_CODES = {
     FaultKind.FEEDBACK_MISSING: "feedback-missing",
@@ -133,6 +133,8 @@ class Daemon:
         self._tasks: set[asyncio.Task[None]] = set()
         self._feedback: dict[int, DriveFeedback] = {}
         self._commands: dict[int, DriveCommand] = {}
+        self._drive_state_every = max(1, round(DRIVE_STATE_PERIOD_S / config.cycle.period_s))
+        self._scene = SceneEncoder(self.params)  # the writer thread's: /gripper/scene
 
     # -- lifetime ----------------------------------------------------------------------------
 
@@ -144,7 +146,7 @@ class Daemon:
             async with CanBus(**bus_kwargs) as bus:
                 self.bus = bus
                 if self.recorder is not None:
-                    bus.add_monitor(self._monitor)
+                    bus.add_monitor(self.recorder.frame_monitor())
                 handles = [
                     DriveHandle(bus, n, self.profile, layout=CORE_LAYOUT)
                     for n in self.config.nodes.as_tuple()
@@ -212,9 +214,9 @@ class Daemon:
         if self._cycling:
             self._inbox.append(item)
             return
-        self._record("/core/input", time.time_ns(), input_document(item, self._now_s))
+        self._log_input(item, self._now_s)
         actions = self.core.handle(item, self._now_s)
-        self._record("/core/output", time.time_ns(), output_document(actions, self._now_s))
+        self._log_output(actions, self._now_s)
         for action in actions:
             self._act(action)
 
@@ -233,12 +235,12 @@ class Daemon:
             self._rebooted.clear()
         commands: Mapping[int, DriveCommand] = {}
         for item in [*inbox, Tick(dict(feedback))]:
-            self._record("/core/input", time.time_ns(), input_document(item, now_s))
+            self._log_input(item, now_s)
             actions = self.core.handle(item, now_s)
-            self._record("/core/output", time.time_ns(), output_document(actions, now_s))
+            self._log_output(actions, now_s)
             for action in actions:
                 commands = self._act(action) or commands
-        if self.recorder is not None and self._cycles % DRIVE_STATE_EVERY == 0:
+        if self.recorder is not None and self._cycles % self._drive_state_every == 0:
             self._record_drives()
         return commands
 
@@ -389,8 +391,8 @@ class Daemon:
             self.server.publish("status", status)
             now_ns = time.time_ns()
             self._record("/gripper/state", now_ns, status)
-            if self.recorder is not None:
-                self._record("/gripper/scene", now_ns, finger_scene(self.params, status, now_ns))
+            if self.recorder is not None:  # the drawing is worked out in the writer thread
+                self.recorder.record_with("/gripper/scene", now_ns, self._scene, status)
             with contextlib.suppress(TimeoutError):
                 async with asyncio.timeout(STATUS_PERIOD_S):
                     await stop.wait()
@@ -444,10 +446,17 @@ class Daemon:
             ns = t_ns if isinstance(t_ns, int) else round(t_ns * 1e9)
             self.recorder.record(topic, ns, obj)
 
-    def _monitor(self, frame: Frame, direction: Direction, loop_time: float) -> None:
-        del loop_time  # the log stamps frames with the wall clock like every other topic
-        topic = "/can/rx" if direction is Direction.RX else "/can/tx"
-        self._record(topic, time.time_ns(), frame)
+    def _log_input(self, item: CoreInput, now_s: float) -> None:
+        """/core/input: the object itself, encoded in the writer thread (controller/corelog)."""
+        if self.recorder is not None:
+            self.recorder.record_with("/core/input", time.time_ns(), encode_input, (item, now_s))
+
+    def _log_output(self, actions: list[Action], now_s: float) -> None:
+        if self.recorder is not None:
+            self.recorder.record_with(
+                "/core/output", time.time_ns(), encode_output, (actions, now_s)
+            )
+
 
     def _record_drives(self) -> None:
         for role, node in zip(ROLES, self.config.nodes.as_tuple(), strict=True):
@@ -509,40 +518,3 @@ def _error_text(exc: BaseException) -> str:
     if isinstance(exc, ExceptionGroup):
         return "; ".join(_error_text(e) for e in exc.exceptions)
     return str(exc) or type(exc).__name__
-
-
-def input_document(item: CoreInput, now_s: float) -> dict[str, Any]:
-    """One core input as a JSON document (the /core/input topic; `rerun` reads it back)."""
-    if isinstance(item, Tick):
-        return {
-            "t": now_s,
-            "kind": "Tick",
-            "feedback": {
-                str(n): [f.statusword, f.position_counts, f.velocity_rad_s, f.current_a]
-                for n, f in item.feedback.items()
-            },
-        }
-    fields = {}
-    for f in dataclasses.fields(item):
-        value = getattr(item, f.name)
-        fields[f.name] = value.value if hasattr(value, "value") else value
-    return {"t": now_s, "kind": type(item).__name__, "fields": fields}
-
-
-def output_document(actions: list[Action], now_s: float) -> dict[str, Any]:
-    """What the core decided for one input (the /core/output topic): the drives' commands as
-    [controlword, mode, target velocity rad/s, current limit A], completions and transitions."""
-    doc: dict[str, Any] = {"t": now_s, "commands": {}, "finished": [], "transitions": []}
-    for action in actions:
-        if isinstance(action, Setpoints):
-            doc["commands"] = {
-                str(n): [c.controlword, int(c.mode), c.target_velocity_rad_s, c.current_limit_a]
-                for n, c in action.commands.items()
-            }
-        elif isinstance(action, Finished):
-            doc["finished"].append([action.command_id, action.ok, action.outcome, action.detail])
-        elif isinstance(action, Transitioned):
-            doc["transitions"].append(
-                [action.old.value, action.new.value, action.event.value, action.detail]
-            )
-    return doc

@@ -18,7 +18,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from controller.force_map import PARALLEL_THETA4_RAD
-from controller.schemas import TOPICS
+from controller.schemas import TOPICS, json_text
 from sim.model.kinematics import (
     FingerPose,
     KinematicsError,
@@ -29,7 +29,7 @@ from sim.model.kinematics import (
 )
 from sim.model.params import GripperParams
 
-__all__ = ["FINGER_LINKS", "SCENE_SCHEMA", "SCENE_TOPIC", "finger_scene"]
+__all__ = ["FINGER_LINKS", "SCENE_SCHEMA", "SCENE_TOPIC", "SceneEncoder", "finger_scene"]
 
 SCENE_TOPIC = "/gripper/scene"
 SCENE_SCHEMA = TOPICS[SCENE_TOPIC].schema  # foxglove.SceneUpdate
@@ -67,6 +67,34 @@ def finger_scene(params: GripperParams, status_doc: Mapping[str, Any], t_ns: int
             continue
         entities.append(_finger_entity(params, side, pose, name, t_ns))
     return {"deletions": [], "entities": entities}
+
+
+class SceneEncoder:
+    """`encode_json(to_document(...))` of `finger_scene` as the recorder wants it, for one
+    writer thread: while the joint angles stay the same (a gripper holding or at rest, most of
+    a session) the entities' JSON is reused and only their timestamps are written anew. A new
+    pose costs a few hundred microseconds (the kinematics and some 300 numbers to format), 20
+    times a second while the fingers move."""
+
+    def __init__(self, params: GripperParams) -> None:
+        self.params = params
+        self._pose: tuple[Any, Any] | None = None
+        self._bodies: list[str] = []  # each entity's JSON without its leading timestamp
+
+    def __call__(self, t_ns: int, status_doc: Mapping[str, Any]) -> bytes:
+        tips = status_doc.get("fingertip_rad")
+        pose = (status_doc.get("theta1_rad"), tuple(tips) if isinstance(tips, Sequence) else tips)
+        if pose != self._pose or not self._bodies:
+            doc = finger_scene(self.params, status_doc, 0)
+            bodies = []
+            for entity in doc["entities"]:
+                rest = {k: v for k, v in entity.items() if k != "timestamp"}
+                bodies.append(json_text(rest)[1:])
+            self._pose, self._bodies = pose, bodies
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        stamp = f'{{"timestamp":{{"sec":{sec:d},"nsec":{nsec:d}}},'
+        entities = ",".join(stamp + body for body in self._bodies)
+        return f'{{"deletions":[],"entities":[{entities}]}}'.encode()
 
 
 def _pair(tips: Any) -> bool:

@@ -1,37 +1,44 @@
 """The session log: one MCAP file per daemon session (DESIGN.md section 7).
 
-`record(topic, t_ns, obj)` only puts the object on a bounded queue: it never blocks and never does
-I/O, so the cycle can call it for every frame. When the queue is full the message is dropped and
-counted. A writer thread encodes (JSON, with the topic's JSON Schema from `controller.schemas`),
-compresses (zstd) and writes.
+`record(topic, t_ns, obj)` only appends the object to a bounded queue: it never blocks, does no
+I/O and wakes no thread, so the cycle can call it for every frame. When the queue is full the
+message is dropped and counted. A writer thread wakes every 10 ms, encodes what was queued (JSON,
+with the topic's JSON Schema from `controller.schemas`; `record_with` names the encoder, for
+objects that are not yet documents, like the core's inputs and outputs: controller/corelog.py),
+frames it into chunks (controller/logwrite.py), compresses them (zstd) and writes them. Raw CAN
+frames go into chunks of their own, so the tools that read the rest decompress none of them.
 
-Chunks are closed by the writer thread itself rather than by the mcap writer's size threshold:
-at `chunk_bytes` of uncompressed records, or `flush_interval_s` after the last one, whichever is
-first (`mcap.writer.Writer.flush` closes the chunk in progress and flushes the file). So a session
-killed with SIGKILL loses at most about `flush_interval_s` of messages, and a stream reader reads
-everything up to the last whole chunk; `close()` writes the summary and index.
+What recording costs is what the process spends on it, whichever thread (the GIL is shared):
+a queued message costs the cycle about half a microsecond, and the writer a few more. Waking once
+per message instead (a queue.Queue) cost more than the encoding itself.
 
-The file opens with the metadata and attachments given (versions, node ids, the config), so even a
-killed session's file says what produced it.
+Chunks are closed by the writer thread itself: at `chunk_bytes` of uncompressed records, or
+`flush_interval_s` after the last flush, whichever is first; then the file is flushed. So a
+session killed with SIGKILL loses at most about `flush_interval_s` of messages, and a stream
+reader reads everything up to the last whole chunk; `close()` writes the summary and index.
+
+The file opens with the schemas, channels, metadata and attachments given (versions, node ids,
+the config), so even a killed session's file says what produced it.
 """
 
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any, BinaryIO
 
-from mcap.writer import CompressionType, Writer
-
+from controller.bus import Direction
 from controller.config import LinkgripConfig, dump_config
-from controller.schemas import TOPICS, encode_json, to_document
+from controller.logwrite import MESSAGE_HEAD, MESSAGE_OVERHEAD, ChunkStream, McapStreamWriter
+from controller.schemas import TOPICS, Topic, encode_json, frame_json, to_document
+from protocol.frame import Frame
 
 __all__ = [
     "Attachment",
@@ -44,9 +51,8 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-# An MCAP Message record is opcode (1) + length (8) + channel (2) + sequence (4) + two times (16)
-# around its data: the writer's own count of a chunk's uncompressed size, which ours mirrors.
-_MESSAGE_OVERHEAD_BYTES = 31
+FRAME_TOPICS = ("/can/rx", "/can/tx")  # in a chunk stream of their own (controller/logwrite.py)
+_DRAIN_S = 0.01  # the writer wakes this often: no thread wake-up per message
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,10 +99,11 @@ def _version(distribution: str) -> str:
         return "unknown"
 
 
+Encoder = Callable[[int, Any], bytes]  # (record time ns, the object recorded) -> the message
+
+
 class SessionRecorder:
     """Records to `output` from a writer thread; see the module docstring."""
-
-    _STOP = object()
 
     def __init__(
         self,
@@ -113,11 +120,18 @@ class SessionRecorder:
         self._output = output
         self._metadata = dict(metadata or {})
         self._attachments = tuple(attachments)
-        self._queue: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
+        self._pending: deque[tuple[int, int, Encoder, Any]] = deque()
+        self._queue_size = queue_size
         self._chunk_bytes = chunk_bytes
         self._flush_interval_s = flush_interval_s
+        # channel ids are the order of TOPICS (the writer registers them so)
+        self._channels = {name: i for i, name in enumerate(TOPICS, start=1)}
+        self._encoders = {name: _document_encoder(topic) for name, topic in TOPICS.items()}
         self._closed = False
-        self._enqueued = 0
+        self._accepting = True  # neither closed nor failed
+        self._wake = threading.Event()
+        self._taken = 0  # messages the writer has taken from the queue
+        self._count_lock = threading.Lock()
         self._dropped = 0
         self._written = 0
         self._unencodable = 0
@@ -141,35 +155,53 @@ class SessionRecorder:
 
         Never blocks. `obj` is encoded later, in the writer thread, so it must not change after
         this call: pass frozen dataclasses, Frames or fresh dicts. Call from one thread."""
-        if topic not in TOPICS:
+        return self.record_with(topic, t_ns, self._encoders.get(topic), obj)
+
+    def record_with(self, topic: str, t_ns: int, encode: Encoder | None, obj: Any) -> bool:
+        """`record`, with `encode(t_ns, obj)` making the message's JSON in the writer thread
+        (for objects that are not the topic's document yet, like a Tick for /core/input)."""
+        channel = self._channels.get(topic)
+        if channel is None or encode is None:
             raise ValueError(f"unknown topic {topic!r}; one of {', '.join(TOPICS)}")
-        if self._closed or self._error is not None:
+        if not self._accepting or len(self._pending) >= self._queue_size:
             self._dropped += 1
             return False
-        try:
-            self._queue.put_nowait((topic, t_ns, obj))
-        except queue.Full:
-            self._dropped += 1
-            return False
-        self._enqueued += 1
+        self._pending.append((channel, t_ns, encode, obj))
         return True
+
+    def frame_monitor(self) -> Callable[[Frame, Direction, float], None]:
+        """A `CanBus` monitor that records every frame on /can/rx or /can/tx, stamped with the
+        wall clock: `record` with fewer calls, since it runs for every frame of every cycle."""
+        rx, tx = self._channels["/can/rx"], self._channels["/can/tx"]
+        pending, limit, now_ns = self._pending, self._queue_size, time.time_ns
+        append = pending.append
+
+        def monitor(frame: Frame, direction: Direction, loop_s: float) -> None:
+            if not self._accepting or len(pending) >= limit:
+                self._dropped += 1
+                return
+            append((rx if direction is Direction.RX else tx, now_ns(), frame_json, frame))
+
+        return monitor
 
     def wait_flushed(self, timeout_s: float | None = None) -> bool:
         """Block until every message recorded before this call is in the file (closed in a chunk
-        and handed to the OS), by the writer's own schedule; False on timeout. Not for the loop."""
-        target = self._enqueued
+        and handed to the OS), by the writer's own schedule; False on timeout, or when the
+        writer has stopped on an error. Not for the loop."""
+        with self._count_lock:
+            target = self._taken + len(self._pending)
         with self._flushed:
             self._flushed.wait_for(
                 lambda: self._flushed_upto >= target or self._stopped, timeout_s
             )
-            return self._flushed_upto >= target
+            return self._flushed_upto >= target and self._error is None
 
     def close(self) -> None:
         """Write what is queued, then the summary and index; idempotent. Blocks until done
         (from asyncio: `await asyncio.to_thread(recorder.close)`)."""
-        if not self._closed:
-            self._closed = True
-            self._queue.put(self._STOP)  # after everything queued; waits for room if full
+        self._closed = True
+        self._accepting = False
+        self._wake.set()
         self._thread.join()
 
     def statistics(self) -> RecorderStatistics:
@@ -187,14 +219,17 @@ class SessionRecorder:
 
     def _run(self) -> None:
         try:
-            writer, channels = self._start()
-            self._write_until_stopped(writer, channels)
-            writer.finish()  # type: ignore[no-untyped-call]
-            self._bytes = self._output.tell()
+            writer = self._start()
+            streams = self._write_until_stopped(writer)
+            writer.finish(streams)
+            self._chunks = writer.chunks
+            self._bytes = writer.bytes_written
         except Exception as exc:  # disk full, file gone: stop recording, keep the daemon alive
+            self._accepting = False
             self._error = f"{type(exc).__name__}: {exc}"
             _log.exception("session recorder stopped")
         finally:
+            self._pending.clear()
             try:
                 self._output.close()
             except OSError as exc:  # the last buffered bytes could not be written
@@ -203,67 +238,83 @@ class SessionRecorder:
                 self._stopped = True
                 self._flushed.notify_all()
 
-    def _start(self) -> tuple[Writer, dict[str, int]]:
-        # The chunk threshold is ours (see the module docstring): the writer's never trips.
-        writer = Writer(self._output, chunk_size=2**62, compression=CompressionType.ZSTD)
-        writer.start(profile="", library="linkgrip")
-        channels = {}
+    def _start(self) -> McapStreamWriter:
+        writer = McapStreamWriter(self._output, library="linkgrip")
         for topic in TOPICS.values():
-            schema_id = writer.register_schema(topic.schema_name, "jsonschema", topic.schema_json)
-            channels[topic.name] = writer.register_channel(topic.name, "json", schema_id)
+            schema_id = writer.add_schema(topic.schema_name, "jsonschema", topic.schema_json)
+            writer.add_channel(topic.name, "json", schema_id)
         if self._metadata:
             writer.add_metadata("linkgrip", self._metadata)
         now_ns = time.time_ns()
         for a in self._attachments:
-            writer.add_attachment(now_ns, now_ns, a.name, a.media_type, a.data)
-        writer.flush()  # type: ignore[no-untyped-call]
-        self._bytes = self._output.tell()
-        return writer, channels
+            writer.add_attachment(now_ns, a.name, a.media_type, a.data)
+        writer.flush()
+        self._bytes = writer.bytes_written
+        return writer
 
-    def _write_until_stopped(self, writer: Writer, channels: Mapping[str, int]) -> None:
-        pending_bytes = 0
+    def _write_until_stopped(self, writer: McapStreamWriter) -> tuple[ChunkStream, ...]:
+        """Wake every `_DRAIN_S`, write what is queued; close the chunks and flush every
+        `flush_interval_s`. Returns the streams with their last chunks still open."""
+        frames, rest = ChunkStream(), ChunkStream()
+        streams = tuple(
+            frames if name in FRAME_TOPICS else rest for name in TOPICS
+        )  # by channel id - 1
         processed = 0
         deadline = time.monotonic() + self._flush_interval_s
         while True:
-            try:
-                item = self._queue.get(timeout=max(0.0, deadline - time.monotonic()))
-            except queue.Empty:
-                item = None
-            if item is self._STOP:
+            closing = self._closed
+            self._wake.wait(max(0.0, min(_DRAIN_S, deadline - time.monotonic())))
+            processed += self._drain(writer, streams)
+            if closing:
                 break
-            if item is not None:
-                processed += 1
-                pending_bytes += self._write(writer, channels, item)
-            if pending_bytes >= self._chunk_bytes or time.monotonic() >= deadline:
-                if pending_bytes:
-                    self._close_chunk(writer, processed)
-                pending_bytes = 0
+            if time.monotonic() >= deadline:
+                if writer.close_chunk(frames) | writer.close_chunk(rest):
+                    writer.flush()
+                    self._chunks, self._bytes = writer.chunks, writer.bytes_written
+                self._mark_flushed(processed)
                 deadline = time.monotonic() + self._flush_interval_s
-        if pending_bytes:
-            self._chunks += 1  # finish() closes the last chunk
         self._mark_flushed(processed)
+        return frames, rest
 
-    def _write(self, writer: Writer, channels: Mapping[str, int], item: Any) -> int:
-        topic, t_ns, obj = item
-        try:
-            data = encode_json(to_document(TOPICS[topic], t_ns, obj))[:-1]
-        except (TypeError, ValueError, RecursionError):
-            self._unencodable += 1
-            return 0
-        writer.add_message(channels[topic], log_time=t_ns, data=data, publish_time=t_ns)
-        self._written += 1
-        return len(data) + _MESSAGE_OVERHEAD_BYTES
-
-    def _close_chunk(self, writer: Writer, processed: int) -> None:
-        writer.flush()  # type: ignore[no-untyped-call]
-        self._chunks += 1
-        self._bytes = self._output.tell()
-        self._mark_flushed(processed)
+    def _drain(self, writer: McapStreamWriter, streams: tuple[ChunkStream, ...]) -> int:
+        """Encode and frame every queued message (the hot loop: ChunkStream.add inlined)."""
+        head, chunk_bytes, popleft = MESSAGE_HEAD.pack, self._chunk_bytes, self._pending.popleft
+        with self._count_lock:  # so that wait_flushed counts each message exactly once
+            batch = [popleft() for _ in range(len(self._pending))]
+            self._taken += len(batch)
+        for channel, t_ns, encode, obj in batch:
+            try:
+                data = encode(t_ns, obj)
+            except (TypeError, ValueError, RecursionError):
+                self._unencodable += 1
+                continue
+            stream = streams[channel - 1]
+            buf = stream.buf
+            entries = stream.index.get(channel)
+            if entries is None:
+                entries = stream.index[channel] = []
+            entries += (t_ns, len(buf))
+            buf += head(0x05, MESSAGE_OVERHEAD + len(data), channel, 0, t_ns, t_ns)
+            buf += data
+            self._written += 1
+            if len(buf) >= chunk_bytes:
+                writer.close_chunk(stream)
+                self._chunks, self._bytes = writer.chunks, writer.bytes_written
+        return len(batch)
 
     def _mark_flushed(self, processed: int) -> None:
         with self._flushed:
             self._flushed_upto = processed
             self._flushed.notify_all()
+
+
+def _document_encoder(topic: Topic) -> Encoder:
+    def encode(t_ns: int, obj: Any) -> bytes:
+        if type(obj) is Frame:
+            return frame_json(t_ns, obj)
+        return encode_json(to_document(topic, t_ns, obj))[:-1]
+
+    return encode
 
 
 def open_session(

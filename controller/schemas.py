@@ -29,6 +29,8 @@ __all__ = [
     "LogLevel",
     "Topic",
     "encode_json",
+    "frame_json",
+    "json_text",
     "to_document",
 ]
 
@@ -344,11 +346,30 @@ def to_document(topic: Topic, t_ns: int, obj: Any) -> Any:
 def encode_json(obj: Any) -> bytes:
     """One JSON line. Dataclasses, enums and paths become plain JSON; NaN and infinities, which
     JSON cannot carry, become null; other unencodable values raise TypeError."""
+    return json_text(obj).encode() + b"\n"
+
+
+def json_text(obj: Any) -> str:
+    """`encode_json` as text, without the newline."""
     try:
-        text = json.dumps(obj, allow_nan=False, default=_jsonable, separators=(",", ":"))
+        return _ENCODER.encode(obj)
     except ValueError:
-        text = json.dumps(_finite(obj), allow_nan=False, default=_jsonable, separators=(",", ":"))
-    return text.encode() + b"\n"
+        return _ENCODER.encode(_finite(obj))
+
+
+def frame_json(t_ns: int, frame: Frame) -> bytes:
+    """The CanFrame record of `frame` stamped `t_ns`: `encode_json(to_document(...))` without
+    the dict (a quarter of its time; the session log holds one of these per frame)."""
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    return _FRAME_JSON % (
+        sec, nsec, frame.cob_id, b"true" if frame.extended else b"false",
+        b"true" if frame.rtr else b"false", len(frame.data), frame.data.hex().encode(),
+    )  # fmt: skip
+
+
+_FRAME_JSON = (
+    b'{"timestamp":{"sec":%d,"nsec":%d},"id":%d,"extended":%s,"rtr":%s,"dlc":%d,"data":"%s"}'
+)
 
 
 def _jsonable(obj: Any) -> Any:
@@ -361,6 +382,11 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, tuple | set | frozenset):
         return list(obj)
     raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+# One encoder for every call: json.dumps with options builds a new one each time (a third of
+# its cost on the short documents of the session log).
+_ENCODER = json.JSONEncoder(allow_nan=False, default=_jsonable, separators=(",", ":"))
 
 
 def _finite(obj: Any) -> Any:

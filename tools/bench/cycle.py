@@ -30,7 +30,6 @@ from controller.cycle import Cycle
 from controller.drive import DriveCommand as HostCommand
 from controller.drive import DriveHandle
 from controller.profile import load_drive_profile
-from controller.recorder import SessionRecorder
 from protocol import SYNC_COB_ID, Frame
 from protocol.od import ObjectDictionary
 from sim.drive.config import DriveConfig
@@ -40,6 +39,7 @@ from sim.plant import load_actuators
 from sim.plant.motor import MotorParams, friction_torque_nm, quasi_static_current_a
 from sim.unixcan import running_hub
 from tools.bench import Result
+from tools.bench.logs import DaemonRecording
 
 SUPPLY_V = 12.0
 LOAD_INERTIA_KG_M2 = 2e-7  # gearhead and worm reflected to the motor: about twice the rotor
@@ -257,20 +257,17 @@ async def _measure(
     channel: str, period_s: float, record_to: Path | None, peers: tuple[int, int]
 ) -> _Run:
     """One run; `peers` are the simulator's and the hub's process ids."""
-    recorder = None if record_to is None else SessionRecorder(record_to.open("wb"), path=record_to)
+    # recording: what the daemon records (frames, core input and output, states), its way
+    recording = None if record_to is None else DaemonRecording(record_to, period_s)
+    step: Any = _HoldCore() if recording is None else recording.step(_HoldCore())
     async with CanBus(interface="unixcan", channel=channel) as bus:
-        if recorder is not None:
-
-            def record(frame: Frame, direction: Direction, _loop_s: float) -> None:
-                topic = "/can/rx" if direction is Direction.RX else "/can/tx"
-                recorder.record(topic, time.time_ns(), frame)
-
-            bus.add_monitor(record)
+        if recording is not None:
+            bus.add_monitor(recording.monitor)
         handles = [DriveHandle(bus, n, sim_profile(), sdo_timeout_s=1.0) for n in (1, 2, 3)]
         config = CycleConfig(period_s, Pacing.WALL, 1.0, 1_000_000)  # measure, never fault out
         heartbeat = HeartbeatConfig(0.1, 0.1, 3.0)
         # no physical bus here; on a real 1 Mbit/s bus this layout at 1 kHz is 135 % and refused
-        async with Cycle(bus, handles, _HoldCore(), cycle=config, heartbeat=heartbeat,
+        async with Cycle(bus, handles, step, cycle=config, heartbeat=heartbeat,
                          bit_rate_bps=None) as cycle:  # fmt: skip
             await cycle.start_up()
             cycle.start()
@@ -279,10 +276,7 @@ async def _measure(
             before, stats0 = _Counters.read(*peers), cycle.statistics()
             await cycle.wait_cycles(round(RUN_S / period_s))
             used, stats = _Counters.read(*peers) - before, cycle.statistics()
-    recorded = 0
-    if recorder is not None:
-        recorder.close()
-        recorded = recorder.statistics().messages_written
+    recorded = 0 if recording is None else recording.close()
     wall, cycles = used.wall_s, stats.cycles - stats0.cycles
     return _Run(
         rate_hz=cycles / wall,

@@ -16,6 +16,7 @@ import hashlib
 import math
 import tempfile
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,11 +38,13 @@ from controller.core import (
     Tick,
     Transitioned,
 )
-from controller.daemon import input_document, output_document
-from controller.drive import DriveFeedback
+from controller.corelog import encode_input, encode_output, input_document, output_document
+from controller.daemon import DRIVE_STATE_PERIOD_S, STATUS_PERIOD_S
+from controller.drive import DriveCommand, DriveFeedback
+from controller.foxglove import SceneEncoder
 from controller.gripper_setup import core_setup
 from controller.logread import SessionLog
-from controller.recorder import session_metadata
+from controller.recorder import SessionRecorder, session_metadata
 from controller.rerun import rerun
 from controller.schemas import TOPICS, encode_json
 from protocol.cia402 import PowerState
@@ -209,6 +212,88 @@ def _frames(log: _Log, t_ns: int, tick: Tick) -> None:
 
 def _frame(cob_id: int, data: bytes) -> dict[str, Any]:
     return {"id": cob_id, "extended": False, "rtr": False, "dlc": len(data), "data": data.hex()}
+
+
+class DaemonRecording:
+    """What the daemon records, for a cycle benchmark that runs a stand-in core: every frame
+    (the recorder's bus monitor), each cycle's Tick and Setpoints on /core/input and
+    /core/output, /drive/state at 100 Hz, and /gripper/state with its /gripper/scene at 20 Hz,
+    through the same recorder and encoders the daemon uses (controller/daemon.py). The status
+    document has the daemon's keys; its pose follows the close and left drives' positions."""
+
+    def __init__(self, path: Path, period_s: float) -> None:
+        self.recorder = SessionRecorder(path.open("wb"), path=path)
+        self.monitor = self.recorder.frame_monitor()
+        self.params = load_params(None)
+        self._scene = SceneEncoder(self.params)
+        self._drive_every = max(1, round(DRIVE_STATE_PERIOD_S / period_s))
+        self._status_every = max(1, round(STATUS_PERIOD_S / period_s))
+        self._cycles = 0
+
+    def step(self, core: Callable[[Mapping[int, Any], float], Mapping[int, DriveCommand]]) -> Any:
+        """`core` as a cycle step that records as the daemon's does."""
+
+        def step(feedback: Mapping[int, Any], now_s: float) -> Mapping[int, DriveCommand]:
+            record = self.recorder.record_with
+            record("/core/input", time.time_ns(), encode_input, (Tick(dict(feedback)), now_s))
+            commands = core(feedback, now_s)
+            actions: list[Action] = [Setpoints(commands)]
+            record("/core/output", time.time_ns(), encode_output, (actions, now_s))
+            self._cycles += 1
+            if self._cycles % self._drive_every == 0:
+                for node, fb in feedback.items():
+                    self.recorder.record("/drive/state", time.time_ns(),
+                                         _drive_doc(fb, commands.get(node)))  # fmt: skip
+            if self._cycles % self._status_every == 0:
+                status = self._status(feedback, commands, now_s)
+                now_ns = time.time_ns()
+                self.recorder.record("/gripper/state", now_ns, status)
+                record("/gripper/scene", now_ns, self._scene, status)
+            return commands
+
+        return step
+
+    def close(self) -> int:
+        """Close the log; the messages written."""
+        self.recorder.close()
+        return self.recorder.statistics().messages_written
+
+    def _status(self, feedback: Mapping[int, Any], commands: Mapping[int, DriveCommand],
+                now_s: float) -> dict[str, Any]:  # fmt: skip
+        fbs = [feedback.get(n) for n in (1, 2, 3)]
+        counts = [fb.position_counts if fb else 0 for fb in fbs]
+        geom = self.params.finger.geometry
+        theta1 = geom.theta1_min_rad + (counts[0] % 1000) * 1e-4
+        tip = geom.theta3_min_rad + (counts[1] % 1000) * 1e-4
+        currents = [fb.current_a if fb else None for fb in fbs]
+        return {
+            "state": "holding", "phase": "holding", "homed": True, "object_state": "at-target",
+            "width_m": 0.05, "theta1_rad": theta1, "fingertip_rad": [tip, tip],
+            "current_a": currents, "current_limit_a": [0.2, 0.2, 0.2],
+            "temperature_c": [25.0, 25.0, 25.0], "fault": None, "last_outcome": "grasped",
+            "time_s": now_s, "pad_force_estimate_n": 10.0, "log_file": str(self.recorder.path),
+            "drives": [
+                {"node_id": n, "role": role, "nmt_state": "operational",
+                 **_drive_doc(fb, commands.get(n))}
+                for n, role, fb in zip((1, 2, 3), ("close", "left", "right"), fbs, strict=True)
+                if fb is not None
+            ],
+            "socket": "/run/linkgrip/daemon.sock",
+            "cycle": {"rate_hz": 1000.0, "cycles": self._cycles, "overruns": 0,
+                      "missed_feedback": 0, "frames_in": 6 * self._cycles,
+                      "frames_out": 7 * self._cycles, "bus_errors": 0, "garbage_frames": 0,
+                      "cycle_time_p99_s": 0.0002},
+        }  # fmt: skip
+
+
+def _drive_doc(fb: Any, cmd: DriveCommand | None) -> dict[str, Any]:
+    return {
+        "node_id": fb.node_id, "nmt_state": "operational",
+        "cia402_state": "Operation Enabled", "statusword": fb.statusword,
+        "mode": int(cmd.mode) if cmd else None, "position_counts": fb.position_counts,
+        "velocity_rad_s": fb.velocity_rad_s, "current_a": fb.current_a,
+        "current_limit_a": cmd.current_limit_a if cmd else None,
+    }  # fmt: skip
 
 
 def session_path() -> Path:
