@@ -134,7 +134,8 @@ def make_grasp(
 def make_contact_lift(
     z_speed_m_s: float, force_n: float, *, speed_m_s: float = 0.03
 ) -> Request[GraspResult]:
-    """Close while the arm lifts at z_speed_m_s (paper Sec. 4, Eq. 37)."""
+    """Pinch with the fingertips on the table, then close while the arm lifts at z_speed_m_s
+    (paper Sec. 5.2, Eq. 25-37; see `AsyncGripper.contact_lift`)."""
     params = {"z_speed_m_s": z_speed_m_s, "force_n": force_n, "speed_m_s": speed_m_s}
     return Request("contact_lift", params, parse_grasp)
 
@@ -229,6 +230,14 @@ class AsyncGripper:
     async def contact_lift(
         self, z_speed_m_s: float, force_n: float, *, speed_m_s: float = 0.03
     ) -> GraspResult:
+        """Pick a thin object off a table (Sec. 5.2): a parallel pinch at `force_n` with the
+        fingertips sliding on the table, then closing while the arm lifts at `z_speed_m_s`.
+
+        The gripper does not move the arm: start the lift when the status phase turns to
+        "lifting" (`statuses()`; the pinch is done), at the speed given here. The answer comes
+        once the controller has closed through the lift travel (`lift_max_travel_m`, 30 mm by
+        default, timed at `z_speed_m_s` from the end of the pinch): grasped with the object
+        still between the pads, or failed if they closed on nothing. The hold follows."""
         return await self.send(make_contact_lift(z_speed_m_s, force_n, speed_m_s=speed_m_s))
 
     async def fingertip(
