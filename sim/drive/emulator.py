@@ -123,9 +123,16 @@ class DriveEmulator:
 
     def handle(self, frame: Frame, now: float) -> list[Frame]:
         """Every frame the node receives; returns the frames it sends in answer."""
-        if frame.cob_id == 0x080 and not frame.data and not frame.rtr and not frame.extended:
+        cob_id = frame.cob_id
+        if cob_id == 0x080 and not frame.data and not frame.rtr and not frame.extended:
             # a plain SYNC, the frame of every cycle: what decoding it would conclude
             return [] if self._boot_pending else self.on_sync(now) + self._after_writes(now)
+        if 0x180 <= cob_id < 0x580 and cob_id & 0x7F and not frame.rtr and not frame.extended:
+            # a PDO of the predefined connection set (any node's): the RPDOs of every cycle
+            if self._boot_pending:
+                return []
+            out = self._rpdo(frame, now) if self._nmt is NmtState.OPERATIONAL else []
+            return out + self._after_writes(now)
         try:
             message = decode(frame)
         except DecodeError:
@@ -162,10 +169,13 @@ class DriveEmulator:
             out.append(Heartbeat(self.node_id, self._nmt).encode())
             period = self._store.get_int(0x1017) * 1e-3
             self._next_heartbeat = max(self._next_heartbeat + period, now) if period else math.inf
-        out += self._consumer(now)
-        out += self._sdo_timeout(now)
+        # this runs for every drive after every frame: the idle timers cost one test each
+        if self._consumers.watching:
+            out += self._consumer(now)
+        if self._sdo.state is not ServerState.IDLE:
+            out += self._sdo_timeout(now)
         out += self._free_run(now)
-        return out + self._event_tpdos(now)
+        return out + self._event_tpdos(now) if self._event_driven else out
 
     def _sdo_timeout(self, now: float) -> list[Frame]:
         """A segmented transfer whose client fell silent is aborted (0x05040000)."""
@@ -182,9 +192,11 @@ class DriveEmulator:
         """
         if self._last_cycle_s is None:
             self._last_cycle_s = now
-        cycle_s = self._cycle_period_s()
         silent_s = now - self._last_cycle_s
-        if self._boot_pending or silent_s < max(self._config.sync_loss_s, cycle_s):
+        if self._boot_pending or silent_s < self._config.sync_loss_s:
+            return []
+        cycle_s = self._cycle_period_s()
+        if silent_s < cycle_s:
             return []
         out: list[Frame] = []
         for _ in range(min(int(silent_s / cycle_s), _MAX_FREE_RUN_CYCLES)):

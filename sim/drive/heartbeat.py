@@ -30,6 +30,11 @@ class HeartbeatConsumer:
                 if node and time_ms:
                     self._watched[node] = time_ms * 1e-3
 
+    @property
+    def watching(self) -> bool:
+        """Whether 0x1016 names any node (if not, `lost` is always empty)."""
+        return bool(self._watched)
+
     def heard(self, node_id: int, now: float) -> None:
         if node_id in self._watched:
             self._seen[node_id] = now
