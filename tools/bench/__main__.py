@@ -11,6 +11,7 @@ import sys
 from tools.bench import Result
 
 SUITES: tuple[str, ...] = (
+    "tools.bench.command",
     "tools.bench.cycle",
     "tools.bench.drive",
     "tools.bench.logs",
