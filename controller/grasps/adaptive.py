@@ -4,34 +4,75 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+
+import numpy as np
 
 from controller.detectors import ProximalContactDetector, StallDetector
-from controller.force_map import PARALLEL_THETA4_RAD
+from controller.force_map import PARALLEL_THETA4_RAD, Circle, circle_on_faces
 from controller.grasps.hold import Hold, Slow
 from controller.plans import (
     TIPS,
+    Axis,
     AxisTarget,
     Context,
     GraspRequest,
     Joints,
     Plan,
     PlanStep,
+    at_goal,
     track,
 )
 from controller.state_machine import Event
-from sim.model.kinematics import KinematicsError, theta2_from_theta1
+from sim.model.kinematics import KinematicsError, theta1_from_theta2, theta2_from_theta1
+from sim.model.statics import GraspError, ThreePointGrasp, theta4_jacobian
+
+Targets = tuple[AxisTarget, AxisTarget, AxisTarget]
+
+
+@dataclass(slots=True)
+class Squeeze:
+    """One back-off and squeeze, refined as it goes: the goals of the back-off and of the
+    tips' approach, the limits to squeeze at, the object circle each touched finger saw."""
+
+    theta1_rad: float  # the back-off's goal
+    tips_rad: list[float]  # each tip's back-off goal, then its approach goal, then where it stalled
+    close_a: float
+    tip_a: list[float]
+    touched: tuple[bool, bool]
+    circles: list[Circle | None]
+    first: bool = False  # before the tips turn in: unload the closing impact only
+    reposed: bool = False  # theta1 set by position (the intermediate phalanx clear), no squeeze
 
 
 class AdaptiveGrasp(Plan):
     """Shape-adaptive grasp: close until the proximal phalanges touch (motor 1's current rises
     above free motion by the springs' share while still moving), on to a stall at the limit
     (two-point contact), then turn each fingertip inward until it stalls on the object
-    (three-point contact). The requested force is the distal (third) contact force, set through
-    tau3 = k3 f3 once the distal contact fixes k3."""
+    (three-point contact). The requested force is the distal (third) contact force.
+
+    Both worms are self-locking, so a stall keeps whatever force the impact of the closing
+    joint locked in (the tips hitting the object at speed, motor 1 carrying the squeeze of the
+    tips through the linkage: 13 N distal, 27 N proximal for 3 N asked), and a lower limit
+    afterwards lowers nothing. So the first stalls only find the object: the contacts there
+    give the object circle and Eq. 22 the pair of limits (tau1, tau3) for the requested f3 with
+    f1, f2 pushing; then both joints back off (releasing what was locked in) and squeeze again
+    slowly, motor 1 first, the tips last: a joint that moves last and stalls holds exactly
+    its limit, and the theta3 row of Eq. 22 is tau3 = k3 f3 whatever motor 1 carries."""
 
     name = "grasp-adaptive"
     phase = "closing"
     SETTLE_S = 0.1  # free-motion current is learned after the start-up transient
+    TIP_BACK_OFF_RAD = math.radians(6.0)  # clear of the object while theta1 squeezes
+    TIP_APPROACH_MARGIN_RAD = math.radians(2.0)  # the tips come this close at speed
+    REPOSE_TWIST_RAD = math.radians(3.0)  # theta4 over its stopper once reposed
+    TIP_RETRY_BACK_OFF_RAD = math.radians(3.0)  # after the search's stall: release its impact
+    TIP_FIND_SPEED_RAD_S = 0.3  # the tips' turn in to find the object (its impact presses in)
+    TIP_SQUEEZE_SPEED_RAD_S = 0.02  # slow: a faster tip locks its impact into the worm
+    CLOSE_BACK_OFF_SHARE = 0.3  # of the springs' twist (theta4 over its stopper) to unwind
+    CLOSE_OVERLOAD = 1.3  # of motor 1's rated current, for the squeeze only
+    MIN_FORCE_SHARE = 0.5  # f1 and f2 at least this share of the requested distal force
+    K3_MIN_SHARE = 0.25  # of the distal phalanx: a shorter lever is not force-controllable
 
     def __init__(self, ctx: Context, request: GraspRequest) -> None:
         self.ctx, self.request = ctx, request
@@ -42,12 +83,15 @@ class AdaptiveGrasp(Plan):
         self.started_s: float | None = None
         self.free_current_a: float | None = None
         self.contact_theta1: float | None = None
+        self.rise_theta1: float | None = None  # where motor 1's current began to rise
+        self.two_point_theta1: float | None = None  # squeezed lightly on two phalanges
         self.tips_done: list[bool] = [False, False]
         self.touched: list[bool] = [False, False]  # a tip stalled on the object, not its stop
         self.tip_limits = [
             ctx.force_map.distal_current_a(request.force_n, ctx.geometry.l_ki_m / 2)
         ] * 2
         self.hold: Hold | None = None
+        self.squeeze: Squeeze | None = None
         self.estimate = ""
         fm, force = ctx.force_map, request.force_n
         # both springs' share of motor 1's current, and the closing limit that can twist them
@@ -62,6 +106,8 @@ class AdaptiveGrasp(Plan):
     def step(self, j: Joints) -> PlanStep:
         if self.started_s is None:
             self.started_s = j.now_s
+        if self.squeeze is not None:
+            return self._squeeze(j, self.squeeze)
         limit = self.close_limit_a(j)
         if self.phase in ("closing", "proximal contact"):
             return self._close(j, limit)
@@ -88,19 +134,24 @@ class AdaptiveGrasp(Plan):
         elapsed = j.now_s - self.started_s
         if self.phase == "closing" and elapsed >= self.SETTLE_S:
             self._learn_free_current(j)
+            share = self.spring_share(j.angle_rad[0], 0.0)
+            excess = abs(j.current_a[0]) - (self.free_current_a or 0.0)
+            if excess < self.ctx.tuning.proximal.spring_share_fraction * share:
+                self.rise_theta1 = None
+            elif self.rise_theta1 is None:
+                self.rise_theta1 = j.angle_rad[0]
             if self.proximal.update(
-                j.now_s,
-                j.speed_rad_s[0],
-                j.current_a[0],
-                self.free_current_a or 0.0,
-                self.spring_share(j.angle_rad[0], 0.0),
+                j.now_s, j.speed_rad_s[0], j.current_a[0], self.free_current_a or 0.0, share
             ):
                 self.phase = "proximal contact"
-                self.contact_theta1 = j.angle_rad[0]
+                # where the current began to rise, not where the dwell ended: at 0.65 rad/s
+                # the 20 ms dwell twists theta4 2 deg further, and theta2 is estimated
+                # from this angle with theta4 on its stopper
+                self.contact_theta1 = self.rise_theta1 or j.angle_rad[0]
         if self.stall.update(j.now_s, j.speed_rad_s[0], j.current_a[0], limit):
             if self.contact_theta1 is None:
                 return self._fingertip_stall(j, targets)
-            self.phase = "distal adjustment"
+            self.squeeze, self.phase = self._unload(j, limit), "releasing"
         elif j.angle_rad[0] >= self.ctx.geometry.theta1_max_rad - self.ctx.tuning.closed_margin_rad:
             return PlanStep(targets, Event.GRASP_FAILED, "no object: the fingers closed")
         return PlanStep(targets)
@@ -112,9 +163,27 @@ class AdaptiveGrasp(Plan):
         else:  # a slow average: contact must not drag the baseline up with it
             self.free_current_a += 0.02 * (current - self.free_current_a)
 
-    def _fingertip_stall(
-        self, j: Joints, targets: tuple[AxisTarget, AxisTarget, AxisTarget]
-    ) -> PlanStep:
+    def _unload(self, j: Joints, limit: float) -> Squeeze:
+        """After the closing stall: back off and squeeze again slowly, so that the tips turn
+        in onto a finger that holds the object lightly (the circle the tips' stall gives is
+        read off faces that sink into the object under load: 0.5 mm at 27 N)."""
+        t, geom = self.ctx.tuning, self.ctx.geometry
+        back = self._close_back_off(j.angle_rad[0])
+        tips = [max(j.angle_rad[a] - self.TIP_BACK_OFF_RAD, geom.theta3_min_rad + t.open_margin_rad)
+                for a in TIPS]  # fmt: skip
+        theta1 = max(j.angle_rad[0] - back, geom.theta1_min_rad)
+        return Squeeze(theta1, tips, limit, list(self.tip_limits), (False, False), [None, None],
+                       first=True)  # fmt: skip
+
+    def _close_back_off(self, theta1: float) -> float:
+        """A share of the springs' twist unwound: the impact's squeeze is released, and the
+        proximal phalanx stays on the object (theta4 stays off its stopper)."""
+        _, theta4 = self._theta2_theta4(theta1)
+        unwind = self.CLOSE_BACK_OFF_SHARE * (theta4 - PARALLEL_THETA4_RAD)
+        unwind /= _dtheta4_dtheta1(self.ctx, theta1, theta4)
+        return max(self.ctx.tuning.back_off_rad, unwind)
+
+    def _fingertip_stall(self, j: Joints, targets: Targets) -> PlanStep:
         """No proximal contact before the stall: the fingertips touched first."""
         t = self.ctx.tuning
         tips = (j.angle_rad[1], j.angle_rad[2])
@@ -126,8 +195,12 @@ class AdaptiveGrasp(Plan):
         )
 
     def _distal(self, j: Joints, limit: float) -> PlanStep:
+        """Turn the tips in until each stalls on the object or reaches its stop; theta1 has
+        stalled, its worm holds the squeeze (the rated current at most: the tips take seconds)."""
         t, geom = self.ctx.tuning, self.ctx.geometry
-        close = AxisTarget(self.request.speed_rad_s, limit)
+        close = AxisTarget(
+            self.request.speed_rad_s, min(limit, self.ctx.force_map.close.rated_current_a)
+        )
         tips = []
         for i, axis in enumerate(TIPS):
             at_stop = j.angle_rad[axis] >= geom.theta3_max_rad - t.closed_margin_rad
@@ -137,11 +210,20 @@ class AdaptiveGrasp(Plan):
                 )
                 self.tips_done[i] = at_stop or stalled
                 self.touched[i] = stalled and not at_stop
-            tips.append(AxisTarget(t.tip_speed_rad_s * 0.5, self.tip_limits[i]))
+            tips.append(AxisTarget(self.TIP_FIND_SPEED_RAD_S, self.tip_limits[i]))
         targets = (close, tips[0], tips[1])
         if not all(self.tips_done):
             return PlanStep(targets)
-        self._set_distal_limits(j)
+        if any(self.touched):
+            squeeze = self._plan_squeeze(j)
+            if squeeze is not None:
+                self.squeeze, self.phase = squeeze, "releasing"
+                return PlanStep(targets)
+        return self._two_point(j, targets)
+
+    def _two_point(self, j: Joints, targets: Targets) -> PlanStep:
+        """No tip on the object (each reached its stop first): hold the two-point grasp."""
+        t = self.ctx.tuning
         self.hold = Hold(
             self.ctx,
             self.request,
@@ -150,28 +232,265 @@ class AdaptiveGrasp(Plan):
             t.tip_speed_rad_s * 0.5,
             j.width_m,
         )
-        if all(self.touched):
-            return PlanStep(targets, Event.GRASPED, f"three-point contact; {self.estimate}")
-        return PlanStep(targets, Event.GRASPED,
-                        "two-point contact: a distal phalanx reached its stop before the object; "
-                        f"{self.estimate}")  # fmt: skip
+        if any(self.touched):  # pushing at the guessed limits: the force is not known
+            _, theta4 = self._theta2_theta4(j.angle_rad[0])
+            return PlanStep(targets, Event.GRASPED,
+                            f"three-point contact; theta4 ~ {math.degrees(theta4):.1f} deg; the "
+                            f"distal force is not estimated: {self.estimate}")  # fmt: skip
+        why = "a distal phalanx reached its stop before the object"
+        return PlanStep(targets, Event.GRASPED, f"two-point contact: {why}")
 
-    def _set_distal_limits(self, j: Joints) -> None:
-        """Now the object is the circle tangent to the three phalanx lines: k3 is known."""
-        geom, fm = self.ctx.geometry, self.ctx.force_map
+    def _theta2_theta4(self, theta1: float) -> tuple[float, float]:
+        """theta2 blocked since the proximal contact, theta4 from the four-bar at `theta1`."""
         assert self.contact_theta1 is not None
+        geom = self.ctx.geometry
         theta2 = float(theta2_from_theta1(geom, self.contact_theta1, PARALLEL_THETA4_RAD))
-        theta4 = estimate_theta4(self.ctx, j.angle_rad[0], theta2)
+        return theta2, estimate_theta4(self.ctx, theta1, theta2)
+
+    def _plan_squeeze(self, j: Joints) -> Squeeze | None:
+        """The tips stalled on the object: the object circle from each touched finger's three
+        phalanx lines, then how to end. With a lever k3 of at least K3_MIN on the distal pad:
+        Eq. 22's (tau1, tau3) for the requested f3 with f1, f2 pushing, theta1 backed off and
+        squeezed again at tau1. With a shorter one (the pad touches at its end by K, where a
+        millimetre of error is a third of the force and the distal motor's friction is more
+        than the whole torque): theta1 opens until the spring is REPOSE_TWIST over its
+        stopper, the intermediate phalanx comes off the object and the distal one reaches
+        round it to touch mid-pad (a proximal + distal grasp)."""
+        fm, geom = self.ctx.force_map, self.ctx.geometry
+        theta1 = j.angle_rad[0]
+        theta2, theta4 = self._theta2_theta4(theta1)
+        circles: list[Circle | None] = [None, None]
+        grasps: list[ThreePointGrasp] = []
+        for i, axis in enumerate(TIPS):
+            grasp = fm.three_point_estimate(theta1, theta2, j.angle_rad[axis], theta4)
+            if self.touched[i] and grasp is not None:
+                circles[i] = fm.three_line_circle(theta1, theta2, j.angle_rad[axis], theta4)
+                grasps.append(grasp)
+        if not grasps:
+            self.estimate = "no object circle fits the phalanges"
+            return None
+        touched = (circles[0] is not None, circles[1] is not None)
+        tips = [j.angle_rad[a] - (self.TIP_BACK_OFF_RAD if touched[i] else 0.0)
+                for i, a in enumerate(TIPS)]  # fmt: skip
+        tip_a = [self.tip_limits[i] for i in range(2)]
+        if min(g.k3_m for g in grasps) < self.K3_MIN_SHARE * geom.l_ki_m:
+            twist = PARALLEL_THETA4_RAD + self.REPOSE_TWIST_RAD
+            goal = float(theta1_from_theta2(geom, theta2, twist))
+            goal = max(min(goal, theta1), geom.theta1_min_rad)
+            return Squeeze(goal, tips, self.pad(goal, 0.0), tip_a, touched, circles, reposed=True)
+        force = self.request.force_n
+        try:
+            limits = fm.three_point_limits(
+                grasps, force, self.MIN_FORCE_SHARE * force, self.max_close_current_a()
+            )
+        except GraspError as exc:  # Eq. 22 singular on the estimate
+            self.estimate = f"no three-point limits: {exc}"
+            return None
+        goal = max(theta1 - self._close_back_off(theta1), geom.theta1_min_rad)
+        return Squeeze(goal, tips, limits[0].close_current_a, tip_a, touched, circles)
+
+    def max_close_current_a(self) -> float:
+        """Motor 1 may squeeze above its rated current for the second a squeeze takes (the
+        worm then holds the force unpowered; `Hold` pushes at most the rated current)."""
+        return self.CLOSE_OVERLOAD * self.ctx.force_map.close.rated_current_a
+
+    # -- the squeeze: back off, theta1 at its limit, then the tips onto the object ------------
+
+    def _squeeze(self, j: Joints, s: Squeeze) -> PlanStep:
+        t = self.ctx.tuning
+        slow = min(t.squeeze_speed_rad_s, self.request.speed_rad_s)
+        close = AxisTarget(slow, s.close_a)
+        if self.phase not in ("releasing", "squeezing"):
+            close = AxisTarget(0.0, self.hold_close_a(s))  # the worm keeps the squeeze
+        tips = [
+            track(j, a, s.tips_rad[i], t.tip_speed_rad_s * 0.5,
+                  s.tip_a[i] if s.touched[i] else t.tip_current_limit_a, t.position_gain_per_s)
+            for i, a in enumerate(TIPS)
+        ]  # fmt: skip
+        tol = t.position_tolerance_rad
+        tips_there = all(at_goal(j, a, s.tips_rad[i], tol) for i, a in enumerate(TIPS))
+        if self.phase == "releasing":
+            close = track(j, Axis.CLOSE, s.theta1_rad, 2.0 * slow, s.close_a, t.position_gain_per_s)
+            if at_goal(j, Axis.CLOSE, s.theta1_rad, tol) and tips_there:
+                self.phase = "squeezing"
+                self.stall.reset()
+                if s.reposed:
+                    self.phase = "distal search"
+                    self._reset_tips()
+        elif self.phase == "squeezing":
+            if self.stall.update(j.now_s, j.speed_rad_s[0], j.current_a[0], s.close_a):
+                if s.first:  # now find the object with the tips
+                    self.squeeze, self.phase = None, "distal adjustment"
+                    self.two_point_theta1 = j.angle_rad[0]
+                else:
+                    self._aim_tips(j, s)
+        elif self.phase == "distal approach":
+            self._servo_tip_limits(j, s)
+            if tips_there or any(self._tip_stalled(j, s, i) for i in range(2) if s.touched[i]):
+                self.phase = "distal squeeze"
+                self._reset_tips()
+        elif self.phase == "distal search":
+            return self._search(j, s, close, tips)
+        elif self.phase == "distal retreat":
+            if tips_there:
+                self.phase = "distal squeeze"
+                self._reset_tips()
+        else:
+            return self._distal_squeeze(j, s, close, tips)
+        return PlanStep((close, tips[0], tips[1]))
+
+    def _aim_tips(self, j: Joints, s: Squeeze) -> None:
+        """theta1 is where it ends: aim each tip at a little short of where it will touch the
+        circle now (K has moved with theta1 and theta4 since the circle was seen)."""
+        fm = self.ctx.force_map
+        theta1 = j.angle_rad[0]
+        theta2, theta4 = self._theta2_theta4(theta1)
+        for i, axis in enumerate(TIPS):
+            circle = s.circles[i]
+            touch = None if circle is None else fm.distal_touch(theta1, theta2, theta4, circle)
+            if touch is not None:
+                s.tips_rad[i] = max(j.angle_rad[axis], touch[0] - self.TIP_APPROACH_MARGIN_RAD)
+        self.phase = "distal approach"
+        self._reset_tips()
+
+    def _reset_tips(self) -> None:
+        self.tips_done = [False, False]
+        for d in self.tip_stalls:
+            d.reset()
+
+    def _search(self, j: Joints, s: Squeeze, close: AxisTarget, held: list[AxisTarget]) -> PlanStep:
+        """Reposed: turn the tips in until each stalls mid-pad; the circle seen there (lightly
+        loaded, unlike the first stall's at the pad's end) sets the squeeze; back off first."""
+        tips = list(held)
+        for i, axis in enumerate(TIPS):
+            if not s.touched[i] or self.tips_done[i]:
+                continue
+            at_stop = j.angle_rad[axis] >= self.ctx.geometry.theta3_max_rad
+            if at_stop or self._tip_stalled(j, s, i):
+                self.tips_done[i] = True
+                s.circles[i] = None if at_stop else self._light_circle(j, axis)
+                s.touched = (s.circles[0] is not None, s.circles[1] is not None)
+                s.tips_rad[i] = j.angle_rad[axis] - self.TIP_RETRY_BACK_OFF_RAD
+                continue
+            tips[i] = AxisTarget(self.TIP_FIND_SPEED_RAD_S, s.tip_a[i])
+        if all(self.tips_done[i] for i in range(2) if s.touched[i]):
+            self.phase = "distal retreat"
+        return PlanStep((close, tips[0], tips[1]))
+
+    def _light_circle(self, j: Joints, axis: Axis) -> Circle | None:
+        """The circle tangent to the proximal face (theta2 blocked since the contact), the
+        intermediate one as it was in the light two-point squeeze, and the distal one now."""
+        fm, theta1 = self.ctx.force_map, j.angle_rad[0]
+        theta2, theta4 = self._theta2_theta4(theta1)
+        before = self.two_point_theta1 if self.two_point_theta1 is not None else theta1
+        _, theta4_before = self._theta2_theta4(before)
+        then = fm.phalanx_faces(before, theta2, j.angle_rad[axis], theta4_before)
+        now = fm.phalanx_faces(theta1, theta2, j.angle_rad[axis], theta4)
+        try:
+            return circle_on_faces((now[0], then[1], now[2]))
+        except np.linalg.LinAlgError:
+            return None
+
+    def _tip_grasp(self, j: Joints, s: Squeeze, i: int) -> ThreePointGrasp | None:
+        """The contacts of finger i's circle at this pose (theta2, theta4 estimated)."""
+        circle = s.circles[i]
+        if not s.touched[i] or circle is None:
+            return None
+        theta2, theta4 = self._theta2_theta4(j.angle_rad[0])
+        return self.ctx.force_map.grasp_on_circle(
+            j.angle_rad[0], theta2, j.angle_rad[TIPS[i]], theta4, circle
+        )
+
+    def _servo_tip_limits(self, j: Joints, s: Squeeze) -> None:
+        """Each touched tip's limit for the requested f3 at the lever it has now (the theta3
+        row of Eq. 22: tau3 = k3 f3); k3 grows as the tip turns in, so a limit set once for
+        one lever is wrong at the next."""
+        fm = self.ctx.force_map
+        for i in range(2):
+            grasp = self._tip_grasp(j, s, i)
+            if grasp is not None:
+                tau3 = fm.distal_torque_nm(grasp, self.request.force_n, 0.0)
+                s.tip_a[i] = fm.distal.current_for_torque_a(tau3)
+
+    def _tip_stalled(self, j: Joints, s: Squeeze, i: int) -> bool:
+        axis = TIPS[i]
+        return self.tip_stalls[i].update(
+            j.now_s, j.speed_rad_s[axis], j.current_a[axis], s.tip_a[i]
+        )
+
+    def hold_close_a(self, s: Squeeze) -> float:
+        """Once theta1 has stalled at its squeeze limit the worm holds that force unpowered;
+        pushing on at no more than the rated current keeps the drive's I2t monitor quiet.
+        Reposed, theta1 must not close further: it only keeps the idle current."""
+        if s.reposed:
+            return self.ctx.tuning.idle_current_limit_a
+        return min(s.close_a, self.ctx.force_map.close.rated_current_a)
+
+    def _distal_squeeze(
+        self, j: Joints, s: Squeeze, close: AxisTarget, held: list[AxisTarget]
+    ) -> PlanStep:
+        """The touched tips creep onto the object at their servoed limits; each that stalls
+        stops there: its worm holds the force it stalled with (pushing on at rest, where the
+        motor's friction fades, would press harder)."""
+        t, geom = self.ctx.tuning, self.ctx.geometry
+        self._servo_tip_limits(j, s)
+        tips = list(held)
+        for i, axis in enumerate(TIPS):
+            if not s.touched[i] or self.tips_done[i]:
+                continue
+            at_stop = j.angle_rad[axis] >= geom.theta3_max_rad - t.closed_margin_rad
+            if at_stop or self._tip_stalled(j, s, i):
+                self.tips_done[i] = True
+                s.tips_rad[i] = j.angle_rad[axis]
+                continue
+            tips[i] = AxisTarget(self.TIP_SQUEEZE_SPEED_RAD_S, s.tip_a[i])
+        targets = (close, tips[0], tips[1])
+        if not all(self.tips_done[i] for i in range(2) if s.touched[i]):
+            return PlanStep(targets)
+        t = self.ctx.tuning
+        limits = [s.tip_a[i] if s.touched[i] else t.tip_current_limit_a for i in range(2)]
+        self.hold = Hold(
+            self.ctx, self.request, (s.tips_rad[0], s.tips_rad[1]), (limits[0], limits[1]),
+            0.0, j.width_m, close_limit_a=self.hold_close_a(s),
+        )  # fmt: skip
+        kind = "proximal + distal contact" if s.reposed else "three-point contact"
+        return PlanStep(targets, Event.GRASPED, f"{kind}; {self._final_estimate(j, s)}")
+
+    def _final_estimate(self, j: Joints, s: Squeeze) -> str:
+        """What the statics give on the circle at the end, at the limits the joints stalled
+        at: Eq. 22, or with the intermediate phalanx clear, f1 from the spring's balance."""
+        fm = self.ctx.force_map
+        _, theta4 = self._theta2_theta4(j.angle_rad[0])
+        tau1 = fm.close.torque_for_current_nm(s.close_a)
         parts = [f"theta4 ~ {math.degrees(theta4):.1f} deg"]
         for i, axis in enumerate(TIPS):
-            circle = fm.three_line_circle(j.angle_rad[0], theta2, j.angle_rad[axis], theta4)
-            if 0.0 < circle.k3_m <= geom.l_ki_m:
-                self.tip_limits[i] = fm.distal_current_a(self.request.force_n, circle.k3_m)
+            grasp, circle = self._tip_grasp(j, s, i), s.circles[i]
+            if grasp is None or circle is None:
+                continue
+            tau3 = fm.distal.torque_for_current_nm(s.tip_a[i])
+            try:
+                if s.reposed:
+                    f1, f3, tau1 = fm.proximal_distal_forces(grasp, tau3)
+                    f2 = 0.0
+                else:
+                    f1, f2, f3 = fm.three_point_forces_n(grasp, tau1, tau3)
+            except GraspError:
+                continue
             parts.append(
-                f"{axis.name.lower()}: r ~ {circle.radius_m * 1e3:.1f} mm, "
-                f"k3 ~ {circle.k3_m * 1e3:.1f} mm"
+                f"{axis.name.lower()}: r ~ {circle.radius_m * 1e3:.1f} mm, k3 ~ "
+                f"{grasp.k3_m * 1e3:.1f} mm, estimated f1 {f1:.1f} N, f2 {f2:.1f} N, "
+                f"f3 {f3:.1f} N"
             )
-        self.estimate = "; ".join(parts)
+        parts.append(f"tau1 {tau1 * 1e3:.0f} Nmm")
+        return "; ".join(parts)
+
+
+def _dtheta4_dtheta1(ctx: Context, theta1: float, theta4: float) -> float:
+    """How fast theta4 unwinds as theta1 opens with theta2 blocked (J_t of Eq. A9)."""
+    try:
+        return max(float(theta4_jacobian(ctx.geometry, theta1, theta4)[0, 0]), 1.0)
+    except GraspError:
+        return 1.0
 
 
 def estimate_theta4(ctx: Context, theta1: float, theta2: float) -> float:

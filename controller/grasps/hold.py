@@ -46,7 +46,11 @@ def pad_limit(force_map: ForceMap, force_n: float) -> Slow:
 
 
 class Hold(Plan):
-    """Holding: keep pushing closed at the grasp's current limits; report slip, then loss."""
+    """Holding: keep pushing closed at the grasp's current limits; report slip, then loss.
+
+    Motor 1 pushes at the pad limit for the requested force, or at `close_limit_a` when the
+    grasp worked out its own (the adaptive three-point grasp: a higher push would close
+    theta1 further onto the object and lock more force into the tips' self-locking worms)."""
 
     name = "hold"
     phase = "holding"
@@ -59,6 +63,8 @@ class Hold(Plan):
         tip_limits_a: tuple[float, float],
         tip_push_speed: float,
         settled_width_m: float,
+        *,
+        close_limit_a: float | None = None,
     ) -> None:
         self.ctx, self.request = ctx, request
         self.tip_goals, self.tip_limits, self.tip_push = tip_goals, tip_limits_a, tip_push_speed
@@ -66,10 +72,13 @@ class Hold(Plan):
         self.slip.settle(settled_width_m)
         self.slipped = False
         self.pad = pad_limit(ctx.force_map, request.force_n)
+        self.close_limit_a = close_limit_a
 
     def step(self, j: Joints) -> PlanStep:
         t, geom = self.ctx.tuning, self.ctx.geometry
-        limit = self.pad(j.angle_rad[0], j.angle_rad[1])
+        limit = self.close_limit_a
+        if limit is None:
+            limit = self.pad(j.angle_rad[0], j.angle_rad[1])
         close = AxisTarget(self.request.speed_rad_s, limit)
         tips = [self._tip(j, a, i) for i, a in enumerate(TIPS)]
         targets = (close, tips[0], tips[1])

@@ -13,20 +13,24 @@ from tests.e2e.conftest import GripperFactory
 from tests.e2e.forces import FORCE_TOLERANCE, force_between_n, touched_phalanges
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "controller/grasps/adaptive.py AdaptiveGrasp sets the distal current from tau3 = f3 k3 alone "
-    "(ForceMap.distal_current_a); Eq. 22 couples f3 to tau1 as well: 12.4 N for 3 N"))
 async def test_three_point_grasp_holds_the_requested_distal_force(
     gripper: GripperFactory,
 ) -> None:
     """three_point (Fig. 10b, 17), mode adaptive. Compared: the magnitude of the contact force
-    between each distal phalanx and the ball with the 3 N requested (the mode's force)."""
+    between each distal phalanx and the ball with the 3 N requested (the mode's force).
+
+    With the plant's 6 mm phalanges and 5 mm pads, the pads reach this ball at their ends by K
+    while the intermediate phalanges touch it (a lever of 2-5 mm, where 3 N is less torque
+    than the distal motor's friction): the grasp opens theta1 until the intermediate
+    phalanges come off, and the pads touch 21 mm along KI. The detail names the forces the
+    controller estimated."""
     async with gripper("three_point") as rig:
         await rig.gripper.home()
         result = await rig.gripper.grasp(0.125, 3.0, eps_inner_m=0.05, eps_outer_m=0.05,
                                          mode=GraspMode.ADAPTIVE)
         truth = rig.truth()
     assert result.grasped, result.detail
+    assert "estimated f1" in result.detail and "f3 3.0 N" in result.detail, result.detail
     assert touched_phalanges(truth, "ball") >= {f"{s}.{p}" for s in ("left", "right")
                                                  for p in ("AB", "KHI")}
     for side in Side:
