@@ -14,6 +14,7 @@ lasts, and answered by an EMCY 0x0000 when it is taken.
 
 from __future__ import annotations
 
+import functools
 import math
 
 from protocol.cia402 import (
@@ -56,6 +57,13 @@ from sim.drive.protection import IMMEDIATE, Overload, fault_for, persists
 
 _EMCY_STATES = (NmtState.PRE_OPERATIONAL, NmtState.OPERATIONAL)
 _STOPPING = (PowerState.FAULT_REACTION_ACTIVE, PowerState.QUICK_STOP_ACTIVE)
+
+
+@functools.lru_cache(maxsize=4096)
+def _transition(state: PowerState, word: int, previous: int, option: int) -> Transition | None:
+    """`drive_transition`, a pure function of these, remembered: a host writes the same
+    controlword in its RPDO every cycle."""
+    return drive_transition(state, word, previous, quick_stop_option=option)
 _SDO_TIMEOUT_S = 1.0  # a segmented transfer silent this long is aborted
 _MAX_FREE_RUN_CYCLES = 100  # per tick: a late tick catches up over several
 
@@ -71,6 +79,7 @@ class DriveEmulator:
         self._publisher = Publisher(self._store, config)
         self._targets = TargetCache(self._store, config)
         self._has_cycle_object = (0x1006, 0) in config.profile
+        self._has_quick_stop_option = (0x605A, 0) in config.profile
         self._sdo = SdoServer(config.node_id, self._store)
         self._sdo_active_s = 0.0
         self._nmt = NmtState.BOOT_UP
@@ -363,8 +372,8 @@ class DriveEmulator:
 
     def _apply_controlword(self, word: int, previous: int, now: float) -> list[Frame]:
         self._controlword = word
-        option = self._store.get_int(0x605A) if (0x605A, 0) in self._store.od else 2
-        row = drive_transition(self._state, word, previous, quick_stop_option=option)
+        option = self._store.get_int(0x605A) if self._has_quick_stop_option else 2
+        row = _transition(self._state, word, previous, option)
         if row is None:
             return []
         if row.target is PowerState.SWITCH_ON_DISABLED and self._state is PowerState.FAULT:
@@ -468,5 +477,4 @@ class DriveEmulator:
         if requested != s.get_int(0x6061) and supported_mode(s, requested):
             s.set(0x6061, 0, requested)
             self._motion = firmware.idle(fb)  # a new mode starts from the actual values
-        self._publisher.actuals(fb)
-        self._publisher.statusword(self._state, self._status, self._command)
+        self._publisher.publish(fb, self._state, self._status, self._command)

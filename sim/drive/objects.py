@@ -157,15 +157,18 @@ _ACTUAL_RANGES = {0x6064: (-(2**31), 2**31 - 1), 0x606C: (-(2**31), 2**31 - 1),
 
 
 class Publisher:
-    """Writes the actual values and the statusword into the store, twice a cycle.
+    """Writes the actual values and the statusword into the store, two or three times a cycle.
 
     The conversions are fixed by the configuration, so they are looked up once. Where the
     profile's entry accepts every value the conversion can produce (`_ACTUAL_RANGES`: the
     shipped profile's types, with no narrower limits), the writes skip the store's check; a
-    profile with narrower limits keeps it, and its EncodeError.
+    profile with narrower limits keeps it, and its EncodeError. `publish` skips a write that
+    would change nothing: the same measurement, state, status, command and rated current
+    as last time, and the store still holding what it wrote then.
     """
 
-    __slots__ = ("_count_rad", "_put", "_store", "_temperature", "_velocity_unit")
+    __slots__ = ("_count_rad", "_last", "_put", "_read", "_store", "_temperature",
+                 "_velocity_unit", "_written")
 
     def __init__(self, store: ObjectStore, config: DriveConfig) -> None:
         od = store.od
@@ -176,6 +179,21 @@ class Publisher:
         proven = all(od.entries[(index, 0)].accepts_all(*span)
                      for index, span in _ACTUAL_RANGES.items() if (index, 0) in od)
         self._put = store.put if proven else store.set
+        published = [(i, 0) for i in (0x6064, 0x606C, 0x6078, 0x2010, 0x6041) if (i, 0) in od]
+        self._read = store.reader(published)
+        self._last: tuple[object, ...] = ()
+        self._written: tuple[object, ...] = ()
+
+    def publish(self, fb: MotorFeedback, state: PowerState, status: MotionStatus,
+                command: DriveCommand) -> None:
+        """The actual values of `fb` and the statusword of the rest."""
+        last, rated = self._last, self._store.get_int(0x6075)
+        if (last and last[0] is fb and last[1] is state and last[2] is status
+                and last[3] is command and last[4] == rated and self._read() == self._written):
+            return  # each is a pure function of these: the store holds them already
+        self.actuals(fb)
+        self.statusword(state, status, command)
+        self._last, self._written = (fb, state, status, command, rated), self._read()
 
     def actuals(self, fb: MotorFeedback) -> None:
         put = self._put

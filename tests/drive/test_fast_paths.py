@@ -16,14 +16,16 @@ import pytest
 from hypothesis import given, settings
 
 from protocol import SdoUploadExpedited, SdoUploadInitiate, decode
+from protocol.cia402 import PowerState
 from protocol.errors import EncodeError
 from protocol.od import Access, DataType, ObjectDictionary, ObjectEntry, Value, encode_value
 from protocol.store import ObjectStore
 from sim.drive.config import DriveConfig
 from sim.drive.emulator import DriveEmulator
+from sim.drive.firmware import MotionStatus
 from sim.drive.objects import Publisher, motion_targets
 from sim.drive.pdos import build_tpdos
-from sim.drive.plant_io import MotorFeedback
+from sim.drive.plant_io import DriveCommand, MotorFeedback
 from tests.drive.conftest import sim_config
 from tests.drive.rig import sim_profile
 from tests.drive.test_emulator import CYCLE_S, Lockstep
@@ -178,3 +180,26 @@ def test_sdo_reads_between_syncs_see_the_last_cycle_actual_values() -> None:
 
 def config_rad_per_count() -> float:
     return sim_config().rad_per_count
+
+
+def test_a_repeated_publish_never_leaves_a_stale_value() -> None:
+    """Publishing the same measurement and state again writes nothing new, but a value changed
+    behind the publisher's back (a direct write) or a new rated current is written afresh."""
+    config = sim_config()
+    store = ObjectStore(config.profile, 1)
+    publisher = Publisher(store, config)
+    rated_a = store.get_int(0x6075) * 1e-3
+    fb = MotorFeedback(3.0, 10.0, 0.5 * rated_a, 30.0, 24.0)
+    status, command = MotionStatus(True, True, False, False), DriveCommand(True, 0.1, 0.2)
+    state = PowerState.OPERATION_ENABLED
+    publisher.publish(fb, state, status, command)
+    expected = {i: store.get_int(i) for i in (0x6064, 0x606C, 0x6078, 0x2010, 0x6041)}
+    assert expected[0x6078] == 500 and expected[0x6041] & 0x0400
+    store.set(0x6064, 0, 12345)
+    publisher.publish(fb, state, status, command)
+    assert {i: store.get_int(i) for i in expected} == expected
+    store.set(0x6075, 0, store.get_int(0x6075) * 2)  # the host rescales the current unit
+    publisher.publish(fb, state, status, command)
+    assert store.get_int(0x6078) == 250
+    publisher.publish(fb, PowerState.QUICK_STOP_ACTIVE, status, command)
+    assert not store.get_int(0x6041) & 0x0400  # target reached only in operation enabled
