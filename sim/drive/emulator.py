@@ -44,14 +44,7 @@ from sim.drive.objects import (
     rated_current_a,
     supported_mode,
 )
-from sim.drive.pdos import (
-    EVENT_DRIVEN,
-    PDO_PARAMETER_RANGE,
-    Rpdo,
-    Tpdo,
-    build_rpdos,
-    build_tpdos,
-)
+from sim.drive.pdos import PDO_PARAMETER_RANGE, PdoTables, Rpdo
 from sim.drive.plant_io import DriveCommand, MotorFeedback, MotorPort
 from sim.drive.protection import IMMEDIATE, Overload, fault_for, persists
 
@@ -90,11 +83,7 @@ class DriveEmulator:
         self._motion = firmware.idle(self._feedback)
         self._status = MotionStatus(False, False, False, True)
         self._command = DriveCommand.off()
-        self._rpdos: dict[int, Rpdo] = {}
-        self._tpdos: list[Tpdo] = []
-        self._sync_tpdos: list[Tpdo] = []  # the TPDOs a SYNC may owe, and those on events
-        self._event_driven: list[Tpdo] = []
-        self._pending_rpdos: list[tuple[Rpdo, tuple[int, ...]]] = []
+        self._pdos = PdoTables()
         self._fault: EmcyCode | None = None
         self._overload = Overload()
         self._next_heartbeat = math.inf
@@ -159,11 +148,10 @@ class DriveEmulator:
         self._feedback = self._motor.feedback()  # the actual values at the SYNC
         self._publish(self._feedback)
         if self._nmt is NmtState.OPERATIONAL:
-            store = self._store
-            out += [f for f in (t.frame_on_sync(store, now) for t in self._sync_tpdos) if f]
-            for rpdo, values in self._pending_rpdos:
+            out += self._pdos.on_sync(self._store, now)
+            for rpdo, values in self._pdos.pending:
                 out += self._apply_rpdo(rpdo, values, now)
-        self._pending_rpdos.clear()
+        self._pdos.pending.clear()
         if not self._boot_pending:
             out += self._run_cycle(now)
         self._last_cycle_s = now
@@ -184,7 +172,7 @@ class DriveEmulator:
         if self._sdo.state is not ServerState.IDLE:
             out += self._sdo_timeout(now)
         out += self._free_run(now)
-        return out + self._event_tpdos(now) if self._event_driven else out
+        return out + self._event_tpdos(now) if self._pdos.event_driven else out
 
     def _sdo_timeout(self, now: float) -> list[Frame]:
         """A segmented transfer whose client fell silent is aborted (0x05040000)."""
@@ -232,7 +220,7 @@ class DriveEmulator:
             NmtCommand.STOP: NmtState.STOPPED,
             NmtCommand.ENTER_PRE_OPERATIONAL: NmtState.PRE_OPERATIONAL,
         }[command]
-        self._pending_rpdos.clear()
+        self._pdos.pending.clear()
         return self._event_tpdos(now) if self._nmt is NmtState.OPERATIONAL else []
 
     def _reset_communication(self) -> None:
@@ -243,7 +231,7 @@ class DriveEmulator:
                 self._store.set(index, subindex, fresh.get(index, subindex))
         self._sdo = SdoServer(self.node_id, self._store)
         self._nmt, self._boot_pending = NmtState.BOOT_UP, True
-        self._pending_rpdos.clear()
+        self._pdos.pending.clear()
         self._consumers.configure(self._store)
         self._next_heartbeat = math.inf
         self._rebuild_pdos()
@@ -291,17 +279,11 @@ class DriveEmulator:
         return []
 
     def _rpdo(self, frame: Frame, now: float) -> list[Frame]:
-        rpdo = self._rpdos.get(frame.cob_id)
-        if rpdo is None:
-            return []
         try:
-            values = rpdo.mapping.decode(frame.data)
+            received = self._pdos.receive(frame)
         except PdoLengthError as exc:
             return self._raise_fault(EmcyCode(exc.emcy_code), now)
-        if rpdo.synchronous:
-            self._pending_rpdos.append((rpdo, values))
-            return []
-        return self._apply_rpdo(rpdo, values, now)
+        return [] if received is None else self._apply_rpdo(*received, now)
 
     def _apply_rpdo(self, rpdo: Rpdo, values: tuple[int, ...], now: float) -> list[Frame]:
         for (index, subindex), value in zip(rpdo.keys, values, strict=True):
@@ -334,15 +316,12 @@ class DriveEmulator:
         return out + self._event_tpdos(now)
 
     def _rebuild_pdos(self) -> None:
-        self._rpdos = build_rpdos(self._store)
-        self._tpdos = build_tpdos(self._store)
-        self._sync_tpdos = [t for t in self._tpdos if t.transmission_type not in EVENT_DRIVEN]
-        self._event_driven = [t for t in self._tpdos if t.transmission_type in EVENT_DRIVEN]
+        self._pdos.rebuild(self._store)
 
     def _event_tpdos(self, now: float) -> list[Frame]:
-        if self._nmt is not NmtState.OPERATIONAL or not self._event_driven:
+        if self._nmt is not NmtState.OPERATIONAL or not self._pdos.event_driven:
             return []
-        return [f for f in (t.frame_on_event(self._store, now) for t in self._event_driven) if f]
+        return self._pdos.on_event(self._store, now)
 
     # -- heartbeat consumer (CiA 301 7.2.8.3.2.2, 0x1016) ------------------------------------
 

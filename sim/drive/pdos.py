@@ -145,3 +145,45 @@ def build_tpdos(store: ObjectStore) -> list[Tpdo]:
                 _values=store.reader(keys) if packer is not None else None, _pack=packer,
             ))
     return tpdos
+
+
+class PdoTables:
+    """One drive's PDOs as its store configures them now, and the synchronous RPDOs' values
+    waiting for the next SYNC. `receive` raises PdoLengthError for a mapped RPDO of the wrong
+    length; the other calls return the frames owed."""
+
+    __slots__ = ("event_driven", "pending", "rpdos", "synchronous")
+
+    def __init__(self) -> None:
+        self.rpdos: dict[int, Rpdo] = {}
+        self.synchronous: list[Tpdo] = []  # the TPDOs a SYNC may owe
+        self.event_driven: list[Tpdo] = []
+        self.pending: list[tuple[Rpdo, tuple[int, ...]]] = []
+
+    def rebuild(self, store: ObjectStore) -> None:
+        self.rpdos = build_rpdos(store)
+        tpdos = build_tpdos(store)
+        self.synchronous = [t for t in tpdos if t.transmission_type not in EVENT_DRIVEN]
+        self.event_driven = [t for t in tpdos if t.transmission_type in EVENT_DRIVEN]
+
+    def receive(self, frame: Frame) -> tuple[Rpdo, tuple[int, ...]] | None:
+        """A mapped RPDO's values to apply now; None if none (not ours, or kept for SYNC)."""
+        rpdo = self.rpdos.get(frame.cob_id)
+        if rpdo is None:
+            return None
+        values = rpdo.mapping.decode(frame.data)
+        if rpdo.synchronous:
+            self.pending.append((rpdo, values))
+            return None
+        return rpdo, values
+
+    def on_sync(self, store: ObjectStore, now: float) -> list[Frame]:
+        out = []
+        for tpdo in self.synchronous:
+            frame = tpdo.frame_on_sync(store, now)
+            if frame is not None:
+                out.append(frame)
+        return out
+
+    def on_event(self, store: ObjectStore, now: float) -> list[Frame]:
+        return [f for f in (t.frame_on_event(store, now) for t in self.event_driven) if f]
