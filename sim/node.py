@@ -304,6 +304,7 @@ class SimNode:
         # SYNC order: the distal drives leave their commands before the close drive steps.
         self._sync_order = (self._drives[LEFT_NODE], self._drives[RIGHT_NODE],
                             self._drives[CLOSE_NODE])
+        self._by_node = tuple(self._drives.values())  # every other frame, in node order
         self._writer = (TruthWriter(truth_path, {"scene": scene.source, "clock": clock.name})
                         if truth_path else None)
         self._written_s = -math.inf
@@ -417,7 +418,7 @@ class SimNode:
             self._now += self._cycle_s()
         else:
             self._follow_wall()
-        drives = self._sync_order if is_sync else tuple(self._drives.values())
+        drives = self._sync_order if is_sync else self._by_node
         for drive in drives:
             self._send(drive.handle(frame, self._now))
         self._record()
