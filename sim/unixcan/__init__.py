@@ -1,7 +1,9 @@
 """`unixcan`: a multi-process CAN bus over Unix sockets for kernels without SocketCAN.
 
 `wire` is the byte layout, `hub` the relay process (and `running_hub` for tests), `bus` the
-python-can interface. `UnixCanBus` is imported on first use: the hub process never needs
+python-can interface. `local` is its in-process sibling, `LocalCanBus` (interface `localcan`):
+the same vcan semantics within one process, read by an asyncio Notifier without a thread.
+`UnixCanBus` and `LocalCanBus` are imported on first use: the hub process never needs
 python-can, and importing it would slow every hub's start.
 """
 
@@ -24,6 +26,7 @@ from sim.unixcan.wire import ChannelNameError, UnixCanError, WireFormatError, hu
 
 if TYPE_CHECKING:
     from sim.unixcan.bus import UnixCanBus, UnixCanStatistics
+    from sim.unixcan.local import LocalCanBus, LocalCanStatistics
 
 __all__ = [
     "ChannelBusyError",
@@ -34,6 +37,8 @@ __all__ = [
     "HubProcess",
     "HubStartError",
     "HubStatistics",
+    "LocalCanBus",
+    "LocalCanStatistics",
     "UnixCanBus",
     "UnixCanError",
     "UnixCanStatistics",
@@ -49,4 +54,8 @@ def __getattr__(name: str) -> Any:
         from sim.unixcan import bus
 
         return getattr(bus, name)
+    if name in ("LocalCanBus", "LocalCanStatistics"):
+        from sim.unixcan import local
+
+        return getattr(local, name)
     raise AttributeError(f"module 'sim.unixcan' has no attribute {name!r}")

@@ -210,3 +210,17 @@ def test_open_channels_are_detected(open_bus: OpenBus) -> None:
     bus = open_bus()
     configs = LocalCanBus._detect_available_configs()
     assert {"interface": "localcan", "channel": bus.channel} in configs
+
+
+def test_python_can_opens_it_by_interface_name() -> None:
+    """`can.Bus(interface="localcan")`, as the controller's config names its bus, once the
+    entry point (pyproject `can.interface`: localcan = "sim.unixcan.local:LocalCanBus") is
+    installed."""
+    if "localcan" not in can.interfaces.BACKENDS:
+        pytest.skip("the localcan entry point is not installed in this environment yet")
+    channel = f"local-{os.getpid()}-{next(_CHANNELS)}"
+    with can.Bus(interface="localcan", channel=channel) as a, \
+            can.Bus(interface="localcan", channel=channel) as b:
+        assert isinstance(a, LocalCanBus)
+        a.send(_std(0x123, b"\x01"))
+        assert _recv(b).arbitration_id == 0x123
