@@ -110,6 +110,13 @@ class ForceMap:
         """A fingertip motor's current limit for a distal contact force at k3 from K."""
         return self.distal.current_for_torque_a(force_n * k3_m)
 
+    def distal_rest_current_a(self, torque_nm: float) -> float:
+        """A fingertip motor's current that pushes `torque_nm` at theta3 once it has come to
+        rest on the object: the motor's friction (its no-load current) opposes motion and
+        fades at rest (the plant's is tanh of the speed; a real motor's stiction would hold
+        back up to I0 k_M eta N, 32 Nmm at theta3, as much as 3 N at 10 mm)."""
+        return self.distal.current_for_torque_a(torque_nm) - self.distal.no_load_current_a
+
     def spring_share_a(self, theta1: float) -> float:
         """Extra motor-1 current that twisting both springs from their preload needs."""
         geom, spring = self.params.finger.geometry, self.params.finger.spring

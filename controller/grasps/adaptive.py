@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -69,6 +69,8 @@ class AdaptiveGrasp(Plan):
     TIP_RETRY_BACK_OFF_RAD = math.radians(3.0)  # after the search's stall: release its impact
     TIP_FIND_SPEED_RAD_S = 0.3  # the tips' turn in to find the object (its impact presses in)
     TIP_SQUEEZE_SPEED_RAD_S = 0.02  # slow: a faster tip locks its impact into the worm
+    TIP_REST_SPEED_RAD_S = 0.004
+    TIP_REST_CURRENT_FRACTION = 0.97
     CLOSE_BACK_OFF_SHARE = 0.3  # of the springs' twist (theta4 over its stopper) to unwind
     CLOSE_OVERLOAD = 1.3  # of motor 1's rated current, for the squeeze only
     MIN_FORCE_SHARE = 0.5  # f1 and f2 at least this share of the requested distal force
@@ -80,6 +82,11 @@ class AdaptiveGrasp(Plan):
         self.stall = StallDetector(t.stall)
         self.proximal = ProximalContactDetector(t.proximal, t.stall.stall_velocity_threshold_rad_s)
         self.tip_stalls = [StallDetector(t.stall) for _ in TIPS]
+        # the end of the tips' squeeze: at rest with the drive at its limit, so that the
+        # worm locks the torque the limit gives, not one the tip was still building up to
+        rest = replace(t.stall, stall_velocity_threshold_rad_s=self.TIP_REST_SPEED_RAD_S,
+                       stall_current_fraction=self.TIP_REST_CURRENT_FRACTION)  # fmt: skip
+        self.tip_rests = [StallDetector(rest) for _ in TIPS]
         self.started_s: float | None = None
         self.free_current_a: float | None = None
         self.contact_theta1: float | None = None
@@ -355,7 +362,7 @@ class AdaptiveGrasp(Plan):
 
     def _reset_tips(self) -> None:
         self.tips_done = [False, False]
-        for d in self.tip_stalls:
+        for d in (*self.tip_stalls, *self.tip_rests):
             d.reset()
 
     def _search(self, j: Joints, s: Squeeze, close: AxisTarget, held: list[AxisTarget]) -> PlanStep:
@@ -412,11 +419,10 @@ class AdaptiveGrasp(Plan):
                 tau3 = fm.distal_torque_nm(grasp, self.request.force_n, 0.0)
                 s.tip_a[i] = fm.distal.current_for_torque_a(tau3)
 
-    def _tip_stalled(self, j: Joints, s: Squeeze, i: int) -> bool:
+    def _tip_stalled(self, j: Joints, s: Squeeze, i: int, *, rest: bool = False) -> bool:
         axis = TIPS[i]
-        return self.tip_stalls[i].update(
-            j.now_s, j.speed_rad_s[axis], j.current_a[axis], s.tip_a[i]
-        )
+        detector = self.tip_rests[i] if rest else self.tip_stalls[i]
+        return detector.update(j.now_s, j.speed_rad_s[axis], j.current_a[axis], s.tip_a[i])
 
     def hold_close_a(self, s: Squeeze) -> float:
         """Once theta1 has stalled at its squeeze limit the worm holds that force unpowered;
@@ -436,10 +442,13 @@ class AdaptiveGrasp(Plan):
         self._servo_tip_limits(j, s)
         tips = list(held)
         for i, axis in enumerate(TIPS):
-            if not s.touched[i] or self.tips_done[i]:
+            if not s.touched[i]:
+                continue
+            if self.tips_done[i]:  # stopped on the object: stay (a step back releases)
+                tips[i] = AxisTarget(0.0, s.tip_a[i])
                 continue
             at_stop = j.angle_rad[axis] >= geom.theta3_max_rad - t.closed_margin_rad
-            if at_stop or self._tip_stalled(j, s, i):
+            if at_stop or self._tip_stalled(j, s, i, rest=True):
                 self.tips_done[i] = True
                 s.tips_rad[i] = j.angle_rad[axis]
                 continue
@@ -447,14 +456,24 @@ class AdaptiveGrasp(Plan):
         targets = (close, tips[0], tips[1])
         if not all(self.tips_done[i] for i in range(2) if s.touched[i]):
             return PlanStep(targets)
-        t = self.ctx.tuning
-        limits = [s.tip_a[i] if s.touched[i] else t.tip_current_limit_a for i in range(2)]
-        self.hold = Hold(
-            self.ctx, self.request, (s.tips_rad[0], s.tips_rad[1]), (limits[0], limits[1]),
-            0.0, j.width_m, close_limit_a=self.hold_close_a(s),
-        )  # fmt: skip
+        self.hold = self._hold(j, s)
         kind = "proximal + distal contact" if s.reposed else "three-point contact"
         return PlanStep(targets, Event.GRASPED, f"{kind}; {self._final_estimate(j, s)}")
+
+    def _hold(self, j: Joints, s: Squeeze) -> Hold:
+        """The tips stopped at their servoed limits (their friction full while they moved);
+        holding, they push on at the current that gives the same torque at rest: a tip whose
+        load eases (the finger settling) follows, and none presses harder than asked."""
+        fm, t = self.ctx.force_map, self.ctx.tuning
+        limits = [t.tip_current_limit_a] * 2
+        for i in range(2):
+            if s.touched[i]:
+                torque = fm.distal.torque_for_current_nm(s.tip_a[i])
+                limits[i] = max(fm.distal_rest_current_a(torque), 0.0)
+        return Hold(
+            self.ctx, self.request, (s.tips_rad[0], s.tips_rad[1]), (limits[0], limits[1]),
+            self.TIP_SQUEEZE_SPEED_RAD_S, j.width_m, close_limit_a=self.hold_close_a(s),
+        )  # fmt: skip
 
     def _final_estimate(self, j: Joints, s: Squeeze) -> str:
         """What the statics give on the circle at the end, at the limits the joints stalled

@@ -50,7 +50,9 @@ class Hold(Plan):
 
     Motor 1 pushes at the pad limit for the requested force, or at `close_limit_a` when the
     grasp worked out its own (the adaptive three-point grasp: a higher push would close
-    theta1 further onto the object and lock more force into the tips' self-locking worms)."""
+    theta1 further onto the object and lock more force into the tips' self-locking worms).
+    The tips push on (`tip_push_speed` > 0), hold `tip_goals`, or with `tips_still` stay
+    where they are (zero speed: their worms hold the force they stopped with)."""
 
     name = "hold"
     phase = "holding"
@@ -65,6 +67,7 @@ class Hold(Plan):
         settled_width_m: float,
         *,
         close_limit_a: float | None = None,
+        tips_still: bool = False,
     ) -> None:
         self.ctx, self.request = ctx, request
         self.tip_goals, self.tip_limits, self.tip_push = tip_goals, tip_limits_a, tip_push_speed
@@ -73,6 +76,7 @@ class Hold(Plan):
         self.slipped = False
         self.pad = pad_limit(ctx.force_map, request.force_n)
         self.close_limit_a = close_limit_a
+        self.tips_still = tips_still
 
     def step(self, j: Joints) -> PlanStep:
         t, geom = self.ctx.tuning, self.ctx.geometry
@@ -93,6 +97,8 @@ class Hold(Plan):
         t = self.ctx.tuning
         if self.tip_push > 0:  # adaptive: the distal phalanges keep pressing inward
             return AxisTarget(self.tip_push, self.tip_limits[i])
+        if self.tips_still:  # stopped on the object: a step back would release some force
+            return AxisTarget(0.0, self.tip_limits[i])
         return track(
             j, axis, self.tip_goals[i], t.tip_speed_rad_s, self.tip_limits[i], t.position_gain_per_s
         )
