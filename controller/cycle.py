@@ -6,11 +6,9 @@ loop's clock (the real gripper); `LOCKSTEP` starts the next cycle as soon as eve
 for the last SYNC arrived (the simulator advances one period per SYNC, so `now_s` is then
 cycle count x period: deterministic, faster than real time).
 
-Watchdogs: a run of cycles without a drive's TPDOs, a missed cycle budget, a drive's heartbeat
-silent past its timeout (on the loop's clock, the drives' own time base), any EMCY (Faulhaber's
-MC 5004 raises EMCYs without entering Fault), a drive in Fault, a boot-up from a running drive
-(a reboot: it is left out of the cycle until `reconfigure`), a bus error. Any fault latches:
-every drive is quick-stopped in the same cycle and stays so, whatever `step` returns, until
+The drives' watchdogs are in controller/watchdogs.py (a rebooted drive is left out of the cycle
+until `reconfigure`); the missed cycle budget is watched here. Any fault latches: every drive
+is quick-stopped in the same cycle and stays so, whatever `step` returns, until
 `clear_fault()`. The host's own heartbeat runs in its own task for as long as the cycle exists.
 
 The layout is checked against the bus-load budget (protocol.busload, at most 70 % of the bit
@@ -25,17 +23,16 @@ import statistics as stats
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from enum import IntEnum
 from types import TracebackType
 
-from controller.bus import BusError, BusEvent, BusEventKind, CanBus
+from controller.bus import BusError, BusEvent, CanBus
 from controller.config import CycleConfig, HeartbeatConfig, Pacing
-from controller.drive import DriveCommand, DriveFeedback, DriveHandle, NodeEvent, NodeEventKind
+from controller.drive import DriveCommand, DriveFeedback, DriveHandle, NodeEvent
 from controller.errors import DriveError
 from controller.wall_timer import WallTimer
+from controller.watchdogs import Fault, FaultKind, Watchdogs
 from protocol import Frame, Heartbeat, NmtState, Sync
 from protocol.busload import BusLoad, check_bus_load, cycle_load
-from protocol.cia402 import PowerState
 
 __all__ = [
     "Cycle",
@@ -52,27 +49,6 @@ absent) and the cycle's time -> the commands by node id (a drive left out keeps 
 _SYNC = Sync().encode()
 _TIMES_KEPT = 60_000  # cycle times kept for the percentiles: a minute at 1 kHz
 _FAULTS_KEPT = 1000
-
-
-class FaultKind(IntEnum):
-    FEEDBACK_MISSING = 1
-    OVERRUN = 2
-    HEARTBEAT_LOST = 3
-    EMCY = 4
-    DRIVE_FAULT = 5
-    REBOOTED = 6
-    NMT_STATE = 7
-    BUS_ERROR = 8
-    STEP_FAILED = 9
-
-
-@dataclass(frozen=True, slots=True)
-class Fault:
-    kind: FaultKind
-    node_id: int | None  # None: not one drive's (overrun, bus, step)
-    text: str
-    time_s: float  # the cycle's time (now_s of the cycle that noticed)
-    emcy_code: int | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,20 +78,6 @@ def _percentile(sorted_values: Sequence[float], q: float) -> float:
     return sorted_values[min(len(sorted_values) - 1, int(q * len(sorted_values)))]
 
 
-class _Watch:
-    """Per-drive watchdog memory."""
-
-    __slots__ = ("heard_cycle_s", "heard_wall_s", "heartbeats", "lost", "missing_run",
-                 "power_fault")  # fmt: skip
-
-    def __init__(self, wall_s: float, cycle_s: float) -> None:
-        self.heartbeats = 0
-        self.heard_wall_s, self.heard_cycle_s = wall_s, cycle_s
-        self.missing_run = 0
-        self.lost = False
-        self.power_fault = False
-
-
 class Cycle:
     """`async with Cycle(bus, drives, step, cycle=..., heartbeat=...) as c:` then
     `await c.start_up()`, `c.start()`; leaving the block quick-stops every drive."""
@@ -142,14 +104,20 @@ class Cycle:
         self._commands: dict[int, DriveCommand] = {n: DriveCommand() for n in self.drives}
         self._fresh: dict[int, DriveFeedback] = {}
         self._events: list[NodeEvent | BusEvent] = []
-        self._watch: dict[int, _Watch] = {}
         self._fault_handlers: list[Callable[[Fault], None]] = []
+        self._watchdogs = Watchdogs(
+            self.drives,
+            missed_feedback_limit=cycle.missed_feedback_limit,
+            heartbeat_timeout_s=heartbeat.drive_timeout_s,
+            wall=bus.now,
+            fault=self._fault,
+        )
         self._all_fresh: asyncio.Future[None] | None = None
         self._cycle_waiters: list[tuple[int, asyncio.Future[None]]] = []
         self._fault_waiters: list[asyncio.Future[Fault]] = []
         self._times: deque[float] = deque(maxlen=_TIMES_KEPT)
         self._lateness: deque[float] = deque(maxlen=_TIMES_KEPT)
-        self._cycles = self._overruns = self._overrun_run = self._missed = 0
+        self._cycles = self._overruns = self._overrun_run = 0
         self._fault_count = 0
         self._started_s = 0.0
         self._window_cycles = 0  # cycles before the statistics window began
@@ -228,16 +196,14 @@ class Cycle:
         """Start a rebooted drive up again while the cycle runs; it rejoins the cycle when done
         (quick-stopped, like every drive, while a fault is latched)."""
         await self.drives[node_id].start_up(self.heartbeat, host_node_id=self.host_node_id)
-        self._watch.pop(node_id, None)
+        self._watchdogs.forget(node_id)
 
     def clear_fault(self) -> None:
         """Re-arm: the core's commands reach the drives again. A silent drive faults again at
         the next cycle; a drive still in CiA 402 Fault does not (a drive faults on entering
         it), so the core can send it the fault reset."""
         self._latched = False
-        for watch in self._watch.values():
-            watch.lost = False
-            watch.missing_run = 0
+        self._watchdogs.rearm()
         self._overrun_run = 0
 
     @property
@@ -281,7 +247,7 @@ class Cycle:
             cycle_time_max_s=times[-1] if times else 0.0,
             lateness_p99_s=_percentile(sorted(self._lateness), 0.99),
             overruns=self._overruns,
-            missed_feedback=self._missed,
+            missed_feedback=self._watchdogs.missed,
             faults=self._fault_count,
             frames_in=bus.frames_in,
             frames_out=bus.frames_out,
@@ -359,9 +325,11 @@ class Cycle:
 
     def _cycle(self, now_s: float) -> None:
         fresh, self._fresh = self._fresh, {}
-        self._check_feedback(fresh, now_s)
-        self._check_heartbeats(now_s)
-        self._drain_events(now_s)
+        events, self._events = self._events, []
+        if self._cycles:  # a SYNC has been sent: its TPDOs are due
+            self._watchdogs.check_feedback(fresh, now_s)
+        self._watchdogs.check_heartbeats(now_s)
+        self._watchdogs.check_events(events, now_s)
         try:
             self._commands.update(self.step(fresh, now_s))
         except Exception as exc:  # the core is a bug away from raising; the drives must stop
@@ -379,73 +347,7 @@ class Cycle:
         with contextlib.suppress(BusError):  # the bus reports it as an event: a fault next cycle
             self.bus.send_many(frames)
 
-    # -- watchdogs --------------------------------------------------------------------------
-
-    def _check_feedback(self, fresh: Mapping[int, DriveFeedback], now_s: float) -> None:
-        if self._cycles == 0:
-            return  # no SYNC has been sent yet
-        for node_id, handle in self.drives.items():
-            if not handle.configured:
-                continue
-            watch = self._watch_of(node_id, now_s)
-            feedback = fresh.get(node_id)
-            if feedback is None:
-                self._missed += 1
-                watch.missing_run += 1
-                if watch.missing_run == self.config.missed_feedback_limit:
-                    text = f"node {node_id}: no TPDOs for {watch.missing_run} cycles"
-                    self._fault(FaultKind.FEEDBACK_MISSING, node_id, text, now_s)
-                continue
-            watch.missing_run = 0
-            in_fault = feedback.state in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE)
-            if in_fault and not watch.power_fault:
-                self._fault(FaultKind.DRIVE_FAULT, node_id,
-                            f"node {node_id} in {feedback.state.name if feedback.state else '?'}",
-                            now_s)  # fmt: skip
-            watch.power_fault = in_fault
-
-    def _check_heartbeats(self, now_s: float) -> None:
-        """A drive's heartbeat is lost when it is silent past the timeout on both clocks: the
-        loop's and the cycle's. In lockstep the drives keep SYNC time, which runs faster or
-        slower than the wall; a drive silent on one clock only is not silent."""
-        wall, timeout = self.bus.now(), self.heartbeat.drive_timeout_s
-        for node_id, handle in self.drives.items():
-            if not handle.configured:
-                continue
-            watch = self._watch_of(node_id, now_s)
-            if handle.heartbeats_received != watch.heartbeats:
-                watch.heartbeats, watch.lost = handle.heartbeats_received, False
-                watch.heard_wall_s, watch.heard_cycle_s = wall, now_s
-                continue
-            silent = min(wall - watch.heard_wall_s, now_s - watch.heard_cycle_s)
-            if not watch.lost and silent > timeout:
-                watch.lost = True
-                text = f"node {node_id}: no heartbeat for {silent:.3f} s"
-                self._fault(FaultKind.HEARTBEAT_LOST, node_id, text, now_s)
-
-    def _watch_of(self, node_id: int, now_s: float) -> _Watch:
-        watch = self._watch.get(node_id)
-        if watch is None:
-            watch = self._watch[node_id] = _Watch(self.bus.now(), now_s)
-        return watch
-
-    def _drain_events(self, now_s: float) -> None:
-        events, self._events = self._events, []
-        for event in events:
-            if isinstance(event, BusEvent):
-                if event.kind not in (BusEventKind.ERROR_FRAME, BusEventKind.RESTARTED):
-                    self._fault(
-                        FaultKind.BUS_ERROR, None, f"{event.kind.name}: {event.detail}", now_s
-                    )
-            elif event.kind is NodeEventKind.EMCY and event.emcy and not event.emcy.is_reset:
-                self._fault(
-                    FaultKind.EMCY, event.node_id, event.detail, now_s, event.emcy.error_code
-                )
-            elif event.kind is NodeEventKind.BOOT_UP:
-                self._watch.pop(event.node_id, None)
-                self._fault(FaultKind.REBOOTED, event.node_id, event.detail, now_s)
-            elif event.kind is NodeEventKind.NMT_STATE:
-                self._fault(FaultKind.NMT_STATE, event.node_id, event.detail, now_s)
+    # -- faults -----------------------------------------------------------------------------
 
     def _fault(
         self, kind: FaultKind, node_id: int | None, text: str, now_s: float,
