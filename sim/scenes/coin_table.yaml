@@ -24,7 +24,10 @@ objects:
     fixed: false
     mass_g: 5.67
     friction: 0.8
+# The arm waits for the pinch (the demo starts contact_lift as the scene starts; the pinch
+# takes 4.4-5.3 s from the open gripper), then lifts: an arm program would start on the status
+# phase "lifting" instead.
 arm:
-  - {move: stop, duration_s: 5.0}
+  - {move: stop, duration_s: 6.0}
   - {move: lift, distance_mm: 30.0, speed_mm_s: 10.0}
   - {move: stop, duration_s: 2.0}

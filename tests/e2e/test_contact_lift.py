@@ -61,7 +61,7 @@ async def lift_the_coin(rig: Rig) -> Lift:
 async def test_contact_lift_takes_the_coin_off_the_table(gripper: GripperFactory) -> None:
     """Once the arm has lifted 30 mm: the coin is off the table, between the pads, which
     still press on it, and the gripper holds."""
-    async with gripper(scene_after_homing("coin_table", 4.0)) as rig:
+    async with gripper(scene_after_homing("coin_table", 3.0)) as rig:
         lift = await lift_the_coin(rig)
     assert lift.result.grasped, lift.result.detail
     assert lift.lifted.state is State.HOLDING
@@ -75,8 +75,8 @@ async def test_contact_lift_takes_the_coin_off_the_table(gripper: GripperFactory
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        f"{PLANT_RATCHET}; and even then the pads hold it at 1.5-4.4 N for 3 N (median "
-        "3.7-4.0 N): the coin, 1.75 mm thick, is held by its top corners against the pads' "
+        f"{PLANT_RATCHET}; and even then the pads hold it at 1.3-4.4 N for 3 N (median "
+        "3.5-3.7 N): the coin, 1.75 mm thick, is held by its top corners against the pads' "
         "round ends (the 3 mm radius of the distal capsule), which squeeze it out at "
         "0.1 mm/s through the regularised friction; the pad force relaxes as it creeps, and "
         "each time motor 1 starts again the drive's velocity loop, its integral at the limit "
@@ -87,12 +87,12 @@ async def test_contact_lift_holds_the_coin_with_the_requested_force(
     gripper: GripperFactory,
 ) -> None:
     """The pad force over the last 10 mm of the lift, fingertips long off the table and the
-    springs on their stoppers: its median within the issue's 15 % of the requested 3 N."""
-    async with gripper(scene_after_homing("coin_table", 4.0)) as rig:
+    springs on their stoppers: at every status within the issue's 15 % of the requested 3 N."""
+    async with gripper(scene_after_homing("coin_table", 3.0)) as rig:
         lift = await lift_the_coin(rig)
     assert lift.pad_forces_n, "no status while the arm lifted from 20 to 30 mm"
-    median = statistics.median(lift.pad_forces_n)
-    assert abs(median - FORCE_N) <= FORCE_TOLERANCE * FORCE_N, (
-        f"pad force {min(lift.pad_forces_n):.2f}-{max(lift.pad_forces_n):.2f} N, median "
-        f"{median:.2f} N, for {FORCE_N} N"
+    low, high = min(lift.pad_forces_n), max(lift.pad_forces_n)
+    assert low >= FORCE_N * (1 - FORCE_TOLERANCE) and high <= FORCE_N * (1 + FORCE_TOLERANCE), (
+        f"pad force {low:.2f}-{high:.2f} N, median {statistics.median(lift.pad_forces_n):.2f} "
+        f"N, for {FORCE_N} N"
     )
