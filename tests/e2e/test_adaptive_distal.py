@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 
 from controller.gripper_client import GraspMode
 from sim.model.kinematics import Side
+from sim.scene import Scene, load_scene, resolve_scene
 from sim.truth import finger_part
 from tests.e2e.conftest import GripperFactory
-from tests.e2e.forces import FORCE_TOLERANCE, force_between_n, touched_phalanges
+from tests.e2e.forces import FORCE_TOLERANCE, PHALANGES, force_between_n, touched_phalanges
 
 
 async def test_three_point_grasp_holds_the_requested_distal_force(
@@ -34,5 +36,33 @@ async def test_three_point_grasp_holds_the_requested_distal_force(
     assert touched_phalanges(truth, "ball") >= {f"{s}.{p}" for s in ("left", "right")
                                                  for p in ("AB", "KHI")}
     for side in Side:
+        distal = math.hypot(*force_between_n(truth, finger_part(side, "KHI"), "ball"))
+        assert distal == pytest.approx(3.0, rel=FORCE_TOLERANCE), side.name
+
+
+def smaller_ball_scene() -> Scene:
+    """three_point with a 116 mm ball at the same height: the two-point grasp leaves the
+    spring 1.8 deg twisted (theta4 46.8 deg, sim.model.statics) and the pads reach the ball
+    15 mm along KI with the intermediate phalanges still on it: a true three-point grasp."""
+    scene = load_scene(resolve_scene("three_point"))
+    (ball,) = scene.objects
+    ball = dataclasses.replace(ball, width_m=0.116, height_m=0.116)
+    return dataclasses.replace(scene, objects=(ball,))
+
+
+async def test_three_point_grasp_on_all_three_phalanges_holds_the_distal_force(
+    gripper: GripperFactory,
+) -> None:
+    """Eq. 22's branch: motor 1 squeezed at the tau1 that keeps f1 and f2 pushing, the tips
+    at tau3 = k3 f3."""
+    async with gripper(smaller_ball_scene()) as rig:
+        await rig.gripper.home()
+        result = await rig.gripper.grasp(0.116, 3.0, eps_inner_m=0.05, eps_outer_m=0.05,
+                                         mode=GraspMode.ADAPTIVE)
+        truth = rig.truth()
+    assert result.grasped and result.detail.startswith("three-point contact"), result.detail
+    for side in Side:
+        for phalanx in PHALANGES:
+            assert truth.force_on(side, phalanx) > 1.0, (side.name, phalanx)
         distal = math.hypot(*force_between_n(truth, finger_part(side, "KHI"), "ball"))
         assert distal == pytest.approx(3.0, rel=FORCE_TOLERANCE), side.name
