@@ -174,6 +174,12 @@ class SimulatedDrives:
 
 
 # -- the benchmark ----------------------------------------------------------------------------
+#
+# Three processes (the host here, the simulated drives, the unixcan hub) share the machine's
+# two cores with whatever else runs. A wall-paced cycle that cannot get a CPU at its deadline
+# loses slots: "host waiting for a CPU" (the kernel's run-queue time for this process) and the
+# machine's load are reported beside the rate, and "host CPU per cycle / period" is what the
+# host itself costs of the period's budget.
 
 RATES_HZ = (1000, 500)
 RUN_S = 8.0  # per rate and recorder setting, after start-up
