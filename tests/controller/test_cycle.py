@@ -17,7 +17,7 @@ from controller.cycle import Cycle, Fault, FaultKind
 from controller.drive import DriveCommand, DriveFeedback, DriveHandle, next_controlword
 from protocol import BusLoadError, Emcy, EmcyCode, ErrorRegister, Frame, PdoKind
 from protocol.cia402 import PowerState
-from tools.bench.cycle import SimulatedDrives, gripper_drives, sim_profile
+from tools.bench.simulated_drives import SimulatedDrives, gripper_drives, sim_profile
 
 MakeBus = Callable[..., CanBus]
 NODES = (1, 2, 3)

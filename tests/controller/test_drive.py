@@ -33,7 +33,7 @@ from controller.drive import (
 from controller.errors import DriveTimeout
 from protocol import Frame, NmtCommand, PdoKind, Sync
 from protocol.cia402 import PowerState
-from tools.bench.cycle import SimulatedDrives, gripper_drives, sim_profile
+from tools.bench.simulated_drives import SimulatedDrives, gripper_drives, sim_profile
 
 MakeBus = Callable[..., CanBus]
 PROFILE = sim_profile()
