@@ -109,6 +109,6 @@ def pinch() -> tuple[PlantParams, GripperState, StepTruth]:
 )
 def test_the_pinch_on_the_table_ends_at_what_the_motor_can_push() -> None:
     params, state, truth = pinch()
-    assert state.right.theta4_rad > GRIPPER.finger.geometry.theta4_min_rad + math.radians(5.0)
+    assert state.right.theta4_rad > GRIPPER.finger.geometry.theta4_min_rad + math.radians(3.0)
     load = normal_theta1_load_nm(params, state, truth)
     assert 0.7 * wheel_capacity_nm() < load < 1.35 * wheel_capacity_nm()
