@@ -30,9 +30,15 @@ from numpy.typing import NDArray
 
 from controller.transmission import Transmission
 from sim.model.dynamics import Body, FingerDynamics, PointForce, generalized_force
-from sim.model.kinematics import finger_pose, fingertip_pad_point
+from sim.model.kinematics import (
+    KinematicsError,
+    finger_pose,
+    fingertip_pad_point,
+    theta2_from_theta1,
+)
 from sim.model.params import GripperParams
 from sim.model.statics import (
+    GraspError,
     ThreePointGrasp,
     TwoPointGrasp,
     spring_torque_nm,
@@ -277,3 +283,45 @@ class ForceMap:
         f1 = -(tau_t + f3 * g3[2]) / g1[2]
         tau1 = -(f1 * g1[0] + f3 * g3[0])
         return f1, f3, tau1
+
+    def theta4_blocked(self, theta1: float, theta2: float) -> float:
+        """theta4 from theta1 with theta2 blocked by the object (bisection on the four-bar);
+        the nearer end of its range when none closes the loop."""
+        geom = self.params.finger.geometry
+        lo, hi = geom.theta4_min_rad, geom.theta4_max_rad
+
+        def gap(t4: float) -> float:
+            return float(theta2_from_theta1(geom, theta1, t4)) - theta2
+
+        try:
+            g_lo = gap(lo)
+            if g_lo * gap(hi) > 0:
+                return lo if abs(g_lo) < abs(gap(hi)) else hi
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                if gap(mid) * g_lo > 0:
+                    lo, g_lo = mid, gap(mid)
+                else:
+                    hi = mid
+        except KinematicsError:
+            return geom.theta4_min_rad
+        return 0.5 * (lo + hi)
+
+    def unwind_rate(self, theta1: float, theta4: float) -> float:
+        """dtheta4/dtheta1 with theta2 blocked (J_t of Eq. A9), at least 1."""
+        try:
+            rate = float(theta4_jacobian(self.params.finger.geometry, theta1, theta4)[0, 0])
+        except GraspError:
+            return 1.0
+        return max(rate, 1.0)
+
+    def end_forces_n(
+        self, grasp: ThreePointGrasp, tau1_nm: float, tau3_nm: float, *, intermediate: bool
+    ) -> tuple[float, float, float]:
+        """(f1, f2, f3) at the end of an adaptive grasp: Eq. 22 with the intermediate phalanx
+        on the object, else f2 = 0 and f1 from the spring's balance (tau1 then is what the
+        worm carries, not the limit)."""
+        if intermediate:
+            return self.three_point_forces_n(grasp, tau1_nm, tau3_nm)
+        f1, f3, _ = self.proximal_distal_forces(grasp, tau3_nm)
+        return f1, 0.0, f3

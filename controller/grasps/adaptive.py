@@ -24,8 +24,8 @@ from controller.plans import (
     track,
 )
 from controller.state_machine import Event
-from sim.model.kinematics import KinematicsError, theta1_from_theta2, theta2_from_theta1
-from sim.model.statics import GraspError, ThreePointGrasp, theta4_jacobian
+from sim.model.kinematics import theta1_from_theta2, theta2_from_theta1
+from sim.model.statics import GraspError, ThreePointGrasp
 
 Targets = tuple[AxisTarget, AxisTarget, AxisTarget]
 
@@ -187,7 +187,7 @@ class AdaptiveGrasp(Plan):
         proximal phalanx stays on the object (theta4 stays off its stopper)."""
         _, theta4 = self._theta2_theta4(theta1)
         unwind = self.CLOSE_BACK_OFF_SHARE * (theta4 - PARALLEL_THETA4_RAD)
-        unwind /= _dtheta4_dtheta1(self.ctx, theta1, theta4)
+        unwind /= self.ctx.force_map.unwind_rate(theta1, theta4)
         return max(self.ctx.tuning.back_off_rad, unwind)
 
     def _fingertip_stall(self, j: Joints, targets: Targets) -> PlanStep:
@@ -477,7 +477,7 @@ class AdaptiveGrasp(Plan):
 
     def _final_estimate(self, j: Joints, s: Squeeze) -> str:
         """What the statics give on the circle at the end, at the limits the joints stalled
-        at: Eq. 22, or with the intermediate phalanx clear, f1 from the spring's balance."""
+        at (`ForceMap.end_forces_n`)."""
         fm = self.ctx.force_map
         _, theta4 = self._theta2_theta4(j.angle_rad[0])
         tau1 = fm.close.torque_for_current_nm(s.close_a)
@@ -488,11 +488,7 @@ class AdaptiveGrasp(Plan):
                 continue
             tau3 = fm.distal.torque_for_current_nm(s.tip_a[i])
             try:
-                if s.reposed:
-                    f1, f3, tau1 = fm.proximal_distal_forces(grasp, tau3)
-                    f2 = 0.0
-                else:
-                    f1, f2, f3 = fm.three_point_forces_n(grasp, tau1, tau3)
+                f1, f2, f3 = fm.end_forces_n(grasp, tau1, tau3, intermediate=not s.reposed)
             except GraspError:
                 continue
             parts.append(
@@ -500,36 +496,11 @@ class AdaptiveGrasp(Plan):
                 f"{grasp.k3_m * 1e3:.1f} mm, estimated f1 {f1:.1f} N, f2 {f2:.1f} N, "
                 f"f3 {f3:.1f} N"
             )
-        parts.append(f"tau1 {tau1 * 1e3:.0f} Nmm")
+        if not s.reposed:
+            parts.append(f"tau1 {tau1 * 1e3:.0f} Nmm")
         return "; ".join(parts)
 
 
-def _dtheta4_dtheta1(ctx: Context, theta1: float, theta4: float) -> float:
-    """How fast theta4 unwinds as theta1 opens with theta2 blocked (J_t of Eq. A9)."""
-    try:
-        return max(float(theta4_jacobian(ctx.geometry, theta1, theta4)[0, 0]), 1.0)
-    except GraspError:
-        return 1.0
-
-
 def estimate_theta4(ctx: Context, theta1: float, theta2: float) -> float:
-    """theta4 from theta1 with theta2 blocked by the object (bisection on the four-bar)."""
-    geom = ctx.geometry
-    lo, hi = geom.theta4_min_rad, geom.theta4_max_rad
-
-    def gap(t4: float) -> float:
-        return float(theta2_from_theta1(geom, theta1, t4)) - theta2
-
-    try:
-        g_lo = gap(lo)
-        if g_lo * gap(hi) > 0:
-            return lo if abs(g_lo) < abs(gap(hi)) else hi
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            if gap(mid) * g_lo > 0:
-                lo, g_lo = mid, gap(mid)
-            else:
-                hi = mid
-    except KinematicsError:
-        return geom.theta4_min_rad
-    return 0.5 * (lo + hi)
+    """theta4 from theta1 with theta2 blocked by the object (`ForceMap.theta4_blocked`)."""
+    return ctx.force_map.theta4_blocked(theta1, theta2)
