@@ -12,7 +12,7 @@ import pytest
 from controller.config import load_config
 from controller.force_map import circle_on_faces
 from controller.gripper_setup import core_setup
-from sim.model import finger_pose, load_params
+from sim.model import finger_pose, load_params, theta2_from_theta1
 from sim.model.dynamics import Body, PointForce, generalized_force
 from sim.model.statics import Cylinder, ThreePointGrasp, three_point_forces, three_point_grasp
 
@@ -150,3 +150,32 @@ def test_three_point_limits_cut_motor_1_at_its_cap_and_say_so() -> None:
     assert FM.close.current_for_torque_a(free[0].torques_nm[0]) == pytest.approx(
         free[0].close_current_a
     )
+
+
+@pytest.mark.parametrize("cyl", CYLINDERS)
+def test_theta4_with_theta2_blocked_closes_the_four_bar(cyl: Cylinder) -> None:
+    g = statics_grasp(cyl).two
+    theta4 = FM.theta4_blocked(g.theta1_rad, g.theta2_rad)
+    assert theta4 == pytest.approx(g.theta4_rad, abs=1e-9)
+    assert float(theta2_from_theta1(GEOM, g.theta1_rad, theta4)) == pytest.approx(
+        g.theta2_rad, abs=1e-9
+    )
+
+
+@pytest.mark.parametrize("cyl", CYLINDERS)
+def test_the_unwind_rate_is_the_finite_difference_of_theta4(cyl: Cylinder) -> None:
+    g = statics_grasp(cyl).two
+    h = 1e-6
+    numeric = (
+        FM.theta4_blocked(g.theta1_rad + h, g.theta2_rad)
+        - FM.theta4_blocked(g.theta1_rad - h, g.theta2_rad)
+    ) / (2 * h)
+    assert FM.unwind_rate(g.theta1_rad, g.theta4_rad) == pytest.approx(numeric, rel=1e-5)
+
+
+def test_the_end_forces_are_eq22_or_the_balance_without_the_intermediate_phalanx() -> None:
+    g = statics_grasp(CYLINDERS[0])
+    on = FM.end_forces_n(g, 0.6, 0.05, intermediate=True)
+    assert on == pytest.approx(three_point_forces(GEOM, SPRING, g, 0.6, 0.05))
+    f1, f3, _ = FM.proximal_distal_forces(g, 0.05)
+    assert FM.end_forces_n(g, 0.6, 0.05, intermediate=False) == pytest.approx((f1, 0.0, f3))
