@@ -7,13 +7,15 @@ process of their own, or a cheap echo of their TPDOs once started (`_EchoDrives`
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import math
 import os
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -208,7 +210,24 @@ async def _serve(channel: str, period_s: float, echo: bool) -> None:
         await stop.wait()
 
 
-def _one(channel: str, hub_pid: int, rate_hz: int, record_to: Path | None, *, echo: bool) -> _Run:
+@contextlib.contextmanager
+def _realtime() -> Iterator[bool]:
+    """This thread at SCHED_FIFO priority 10 for the block, as a gripper PC's daemon would run
+    (systemd CPUSchedulingPolicy=fifo); False, and nothing changed, where not permitted."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    except (AttributeError, OSError):
+        yield False
+        return
+    try:
+        yield True
+    finally:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
+def _one(channel: str, hub_pid: int, rate_hz: int, record_to: Path | None, *, echo: bool,
+         realtime: bool = False) -> _Run | None:  # fmt: skip
+    """One run with a simulator process of its own; None if `realtime` was not permitted."""
     period_s = 1.0 / rate_hz
     command = _serve_command(channel, period_s, echo)
     sim = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
@@ -216,7 +235,10 @@ def _one(channel: str, hub_pid: int, rate_hz: int, record_to: Path | None, *, ec
         assert sim.stdout is not None
         if sim.stdout.readline().strip() != "ready":
             raise RuntimeError("the simulator process did not start")
-        return asyncio.run(_measure(channel, period_s, record_to, (sim.pid, hub_pid)))
+        with _realtime() if realtime else contextlib.nullcontext(True) as scheduled:
+            if not scheduled:
+                return None
+            return asyncio.run(_measure(channel, period_s, record_to, (sim.pid, hub_pid)))
     finally:
         sim.terminate()
         sim.wait(timeout=10)
@@ -231,8 +253,25 @@ def run() -> list[Result]:
             recording = _one(channel, hub.pid, rate_hz, Path(tmp) / f"bench-{rate_hz}.mcap",
                              echo=True)  # fmt: skip
             emulated = _one(channel, hub.pid, rate_hz, None, echo=False)
+            assert plain is not None and recording is not None and emulated is not None
             results += _results(rate_hz, plain, recording, emulated)
+        realtime = _one(channel, hub.pid, RATES_HZ[0], None, echo=True, realtime=True)
+        results += _realtime_results(RATES_HZ[0], realtime)
     return results
+
+
+def _realtime_results(rate_hz: int, run: _Run | None) -> list[Result]:
+    """The same as the echo-peer run with the host at real-time priority: what is left of the
+    shortfall once the host gets a CPU when it wakes (no goal: a deployment choice)."""
+    name = f"cycle {rate_hz} Hz, echo peer, host SCHED_FIFO"
+    if run is None:
+        return [Result(f"{name}: not permitted here", math.nan, "")]
+    return [
+        Result(f"{name}: achieved rate", run.rate_hz, "Hz"),
+        Result(f"{name}: cycle time p99", run.p99_s * 1e3, "ms"),
+        Result(f"{name}: overruns", run.overruns_per_min, "per min"),
+        Result(f"{name}: host waiting for a CPU", run.cpu_wait * 100, "% wall"),
+    ]
 
 
 def _results(rate_hz: int, plain: _Run, recording: _Run, emulated: _Run) -> list[Result]:
