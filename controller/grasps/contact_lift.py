@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from controller.grasps.hold import Hold
+from controller.grasps.hold import Hold, Slow
 from controller.grasps.parallel import ParallelGrasp
 from controller.plans import (
     Context,
@@ -98,10 +98,15 @@ class ContactLift(Plan):
         self.lift_start_s: float | None = None
         self.pinch_width_m = 0.0
         self.lost_rad = math.inf  # theta1 past which the object has dropped, set at the pinch
+        # ten lift_rates are 0.2 ms: worked out again only when theta1 has moved 0.2 deg
+        self.rate_per_m = Slow(lambda theta1, _theta3: self._worst_rate_per_m(theta1))
         self.hold: Hold | None = None
 
     def closing_rate_rad_s(self, theta1: float) -> float:
         """The largest closing rate the model asks over the unknown theta4, times the margin."""
+        return self.rate_per_m(theta1, 0.0) * self.z_speed * self.ctx.tuning.lift_margin
+
+    def _worst_rate_per_m(self, theta1: float) -> float:
         geom = self.ctx.geometry
         worst = 0.0
         span = geom.theta4_max_rad - geom.theta4_min_rad
@@ -111,7 +116,7 @@ class ContactLift(Plan):
                 worst = max(worst, lift_rates(geom, theta1, t4).theta1_rad_per_m)
             except (KinematicsError, ValueError):
                 continue
-        return worst * self.z_speed * self.ctx.tuning.lift_margin
+        return worst
 
     def _closing_bound_rad(self, theta1: float) -> float:
         """The most the unwinding of any twist up to _MAX_TWIST_RAD closes theta1, plus slack."""
