@@ -211,10 +211,11 @@ class ForceMap:
                 tau1 = max(tau1, (min_force_n - at0[i]) / slope[i])
         return float(tau1), float(tau3_at0 + tau3_per1 * tau1)
 
-    def distal_torque_nm(self, grasp: ThreePointGrasp, force_n: float, tau1_nm: float) -> float:
-        """tau3 with f3 = `force_n` at this tau1 (the theta3 row: k3 f3 whatever tau1 is)."""
-        base, per1, per3 = self._affine(grasp)
-        return float((force_n - base[2] - per1[2] * tau1_nm) / per3[2])
+    def distal_torque_nm(self, grasp: ThreePointGrasp, force_n: float) -> float:
+        """tau3 for the distal force `force_n`: the theta3 row of Eq. 22, tau3 = k3 f3 (P1
+        and P2 do not move with theta3; the pad's offset is along the normal), whatever
+        tau1 is. Cheap: the adaptive grasp servoes on it every cycle."""
+        return force_n * grasp.k3_m
 
     def three_point_limits(
         self,
@@ -233,7 +234,7 @@ class ForceMap:
         close_a = self.close.current_for_torque_a(tau1)
         out = []
         for grasp in grasps:
-            tau3 = self.distal_torque_nm(grasp, force_n, tau1)
+            tau3 = self.distal_torque_nm(grasp, force_n)
             forces = self.three_point_forces_n(grasp, tau1, tau3)
             distal_a = self.distal.current_for_torque_a(tau3)
             out.append(ThreePointLimits(close_a, distal_a, (tau1, tau3), forces, capped))

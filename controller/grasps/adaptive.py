@@ -51,14 +51,19 @@ class AdaptiveGrasp(Plan):
     (two-point contact), then turn each fingertip inward until it stalls on the object
     (three-point contact). The requested force is the distal (third) contact force.
 
-    Both worms are self-locking, so a stall keeps whatever force the impact of the closing
-    joint locked in (the tips hitting the object at speed, motor 1 carrying the squeeze of the
-    tips through the linkage: 13 N distal, 27 N proximal for 3 N asked), and a lower limit
-    afterwards lowers nothing. So the first stalls only find the object: the contacts there
-    give the object circle and Eq. 22 the pair of limits (tau1, tau3) for the requested f3 with
-    f1, f2 pushing; then both joints back off (releasing what was locked in) and squeeze again
-    slowly, motor 1 first, the tips last: a joint that moves last and stalls holds exactly
-    its limit, and the theta3 row of Eq. 22 is tau3 = k3 f3 whatever motor 1 carries."""
+    Both worms are self-locking: a stall keeps whatever force the impact of the moving joint
+    locked in (3 N asked had given 13 N distal, 27 N proximal), and a lower limit afterwards
+    lowers nothing. So every stall that is not the last only finds the object, and is backed
+    off from: (1) the closing stall, squeezed again slowly (a light two-point grasp); (2) the
+    tips' first stall gives the object circle (three phalanx faces) and the lever k3 there;
+    (3a) a lever of at least K3_MIN_SHARE of the pad: Eq. 22's tau1 for f1, f2 >= a share of
+    f3, theta1 squeezed again at it; (3b) a shorter one (the pad's end by K on the object, a
+    lever of millimetres: no current controls that force): theta1 opens until the spring is
+    REPOSE_TWIST over its stopper, the intermediate phalanx leaves the object and the tips
+    find it mid-pad, where the circle is read again off lightly loaded faces; (4) the tips
+    creep in at a limit servoed to k3 f3 for the lever they have (the theta3 row of Eq. 22),
+    stop at rest at that limit and hold, pushing at the current that gives the same torque at
+    rest. The detail names the estimated forces."""
 
     name = "grasp-adaptive"
     phase = "closing"
@@ -92,6 +97,7 @@ class AdaptiveGrasp(Plan):
         self.contact_theta1: float | None = None
         self.rise_theta1: float | None = None  # where motor 1's current began to rise
         self.two_point_theta1: float | None = None  # squeezed lightly on two phalanges
+        self._pose_memo: tuple[float, tuple[float, float]] = (math.nan, (0.0, 0.0))
         self.tips_done: list[bool] = [False, False]
         self.touched: list[bool] = [False, False]  # a tip stalled on the object, not its stop
         self.tip_limits = [
@@ -248,11 +254,14 @@ class AdaptiveGrasp(Plan):
         return PlanStep(targets, Event.GRASPED, f"two-point contact: {why}")
 
     def _theta2_theta4(self, theta1: float) -> tuple[float, float]:
-        """theta2 blocked since the proximal contact, theta4 from the four-bar at `theta1`."""
-        assert self.contact_theta1 is not None
-        geom = self.ctx.geometry
-        theta2 = float(theta2_from_theta1(geom, self.contact_theta1, PARALLEL_THETA4_RAD))
-        return theta2, estimate_theta4(self.ctx, theta1, theta2)
+        """theta2 blocked since the proximal contact, theta4 from the four-bar at `theta1`
+        (kept for the last theta1: the tips' phases ask every cycle, theta1 stands still)."""
+        if self._pose_memo[0] != theta1:
+            assert self.contact_theta1 is not None
+            geom = self.ctx.geometry
+            theta2 = float(theta2_from_theta1(geom, self.contact_theta1, PARALLEL_THETA4_RAD))
+            self._pose_memo = (theta1, (theta2, estimate_theta4(self.ctx, theta1, theta2)))
+        return self._pose_memo[1]
 
     def _plan_squeeze(self, j: Joints) -> Squeeze | None:
         """The tips stalled on the object: the object circle from each touched finger's three
@@ -416,7 +425,7 @@ class AdaptiveGrasp(Plan):
         for i in range(2):
             grasp = self._tip_grasp(j, s, i)
             if grasp is not None:
-                tau3 = fm.distal_torque_nm(grasp, self.request.force_n, 0.0)
+                tau3 = fm.distal_torque_nm(grasp, self.request.force_n)
                 s.tip_a[i] = fm.distal.current_for_torque_a(tau3)
 
     def _tip_stalled(self, j: Joints, s: Squeeze, i: int, *, rest: bool = False) -> bool:

@@ -106,7 +106,7 @@ def test_three_point_torques_give_the_requested_distal_force_by_eq22(
 @pytest.mark.parametrize("cyl", CYLINDERS)
 def test_the_distal_torque_is_k3_f3_by_virtual_work(cyl: Cylinder) -> None:
     """The theta3 row: a normal force f3 at P3 does -k3 f3 to theta3 through the dynamics
-    model's J^T, whatever tau1 is; the motor must supply +k3 f3."""
+    model's J^T; the motor must supply +k3 f3, and Eq. 22 then holds f3 whatever tau1 is."""
     g = statics_grasp(cyl)
     q = (g.two.theta1_rad, g.theta3_rad, g.two.theta4_rad)
     pose = finger_pose(GEOM, *q)
@@ -115,9 +115,10 @@ def test_the_distal_torque_is_k3_f3_by_virtual_work(cyl: Cylinder) -> None:
     p3 = (kx + g.k3_m * math.cos(d), ky + g.k3_m * math.sin(d))
     push = (3.0 * math.sin(d), -3.0 * math.cos(d))  # the object pushes the pad outward
     load = generalized_force(FM.model, q, [PointForce(Body.KHI, p3, push)])
-    for tau1 in (0.0, 0.4, 1.5):
-        assert FM.distal_torque_nm(g, 3.0, tau1) == pytest.approx(-load[1], rel=1e-9)
-    assert FM.distal_torque_nm(g, 3.0, 0.0) == pytest.approx(3.0 * g.k3_m, rel=1e-9)
+    tau3 = FM.distal_torque_nm(g, 3.0)
+    assert tau3 == pytest.approx(-load[1], rel=1e-9)
+    for tau1 in (0.0, 0.4, 1.5):  # and Eq. 22 gives the 3 N back whatever motor 1 carries
+        assert three_point_forces(GEOM, SPRING, g, tau1, tau3)[2] == pytest.approx(3.0)
 
 
 @pytest.mark.parametrize("cyl", CYLINDERS)
