@@ -30,7 +30,9 @@ _MAX_TWIST_RAD = math.radians(30.0)
 _LOST_SLACK_RAD = math.radians(1.0)
 _LIFT_STEP_M = 1e-3  # of arm travel (midpoint steps: K's x kept to 0.01 mm), 1 ms once
 # The hold's push after the lift: enough to follow a coin creeping along the pads (0.1 mm/s
-# against the pads' 0.107 m/rad: 1e-3 rad/s), slow enough that each push locks little more.
+# against the pads' 0.107 m/rad: 1e-3 rad/s), slow enough that each push locks little more
+# (coin_table, 3 N asked: 1.3-4.4 N at this speed, 1.9-4.8 N at 0.01 rad/s). The price: a
+# coin dropped while holding shows as slip (the pads 2 mm closer) only after about 5 s.
 _HOLD_PUSH_RAD_S = 0.002
 
 
