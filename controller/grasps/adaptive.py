@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -41,6 +41,7 @@ class Squeeze:
     tip_a: list[float]
     touched: tuple[bool, bool]
     circles: list[Circle | None]
+    touch_rad: list[float] = field(default_factory=lambda: [math.inf, math.inf])  # expected
     first: bool = False  # before the tips turn in: unload the closing impact only
     reposed: bool = False  # theta1 set by position (the intermediate phalanx clear), no squeeze
 
@@ -74,7 +75,9 @@ class AdaptiveGrasp(Plan):
     TIP_RETRY_BACK_OFF_RAD = math.radians(3.0)  # after the search's stall: release its impact
     TIP_FIND_SPEED_RAD_S = 0.3  # the tips' turn in to find the object (its impact presses in)
     TIP_SQUEEZE_SPEED_RAD_S = 0.02  # slow: a faster tip locks its impact into the worm
-    TIP_REST_SPEED_RAD_S = 0.004
+    TIP_TOUCH_SPEED_RAD_S = 0.006  # slower still where the object is expected: at 0.02 rad/s
+    TIP_NEAR_RAD = math.radians(0.8)  # the reflected rotor's impact adds 15 % to 2 N
+    TIP_REST_SPEED_RAD_S = 0.003
     TIP_REST_CURRENT_FRACTION = 0.97
     CLOSE_BACK_OFF_SHARE = 0.3  # of the springs' twist (theta4 over its stopper) to unwind
     CLOSE_OVERLOAD = 1.3  # of motor 1's rated current, for the squeeze only
@@ -366,6 +369,7 @@ class AdaptiveGrasp(Plan):
             touch = None if circle is None else fm.distal_touch(theta1, theta2, theta4, circle)
             if touch is not None:
                 s.tips_rad[i] = max(j.angle_rad[axis], touch[0] - self.TIP_APPROACH_MARGIN_RAD)
+                s.touch_rad[i] = touch[0]
         self.phase = "distal approach"
         self._reset_tips()
 
@@ -387,6 +391,7 @@ class AdaptiveGrasp(Plan):
                 s.circles[i] = None if at_stop else self._light_circle(j, axis)
                 s.touched = (s.circles[0] is not None, s.circles[1] is not None)
                 s.tips_rad[i] = j.angle_rad[axis] - self.TIP_RETRY_BACK_OFF_RAD
+                s.touch_rad[i] = j.angle_rad[axis]
                 continue
             tips[i] = AxisTarget(self.TIP_FIND_SPEED_RAD_S, s.tip_a[i])
         if all(self.tips_done[i] for i in range(2) if s.touched[i]):
@@ -461,7 +466,9 @@ class AdaptiveGrasp(Plan):
                 self.tips_done[i] = True
                 s.tips_rad[i] = j.angle_rad[axis]
                 continue
-            tips[i] = AxisTarget(self.TIP_SQUEEZE_SPEED_RAD_S, s.tip_a[i])
+            near = j.angle_rad[axis] >= s.touch_rad[i] - self.TIP_NEAR_RAD
+            speed = self.TIP_TOUCH_SPEED_RAD_S if near else self.TIP_SQUEEZE_SPEED_RAD_S
+            tips[i] = AxisTarget(speed, s.tip_a[i])
         targets = (close, tips[0], tips[1])
         if not all(self.tips_done[i] for i in range(2) if s.touched[i]):
             return PlanStep(targets)
