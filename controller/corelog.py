@@ -18,9 +18,11 @@ JSON only when they differ (controller/rerun.py).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 from controller.core import Action, CoreInput, Finished, Setpoints, Tick, Transitioned
+from controller.drive import DriveCommand
 from controller.schemas import TOPICS, encode_json, json_text, to_document
 
 __all__ = [
@@ -72,6 +74,38 @@ def output_document(actions: list[Action], now_s: float) -> dict[str, Any]:
     return doc
 
 
+# Per set of node ids, the %-template of the Tick's feedback and of the Setpoints' commands:
+# one % for all three drives ({"1":[...],"2":[...],"3":[...]}), %d for the integers, %r (repr,
+# as json.dumps writes a float) for the floats. %d would truncate a float: the fields are ints.
+_FEEDBACK: dict[tuple[int, ...], str] = {}
+_COMMANDS: dict[tuple[int, ...], str] = {}
+
+
+def _template(cache: dict[tuple[int, ...], str], nodes: tuple[int, ...]) -> str:
+    text = cache.get(nodes)
+    if text is None:
+        text = cache[nodes] = "{" + ",".join(f'"{n:d}":[%d,%d,%r,%r]' for n in nodes) + "}"
+    return text
+
+
+_last_commands: tuple[list[Any], str] = ([], "")  # replaced whole: one reference, thread-safe
+
+
+def _commands_text(cmds: Mapping[int, DriveCommand]) -> str:
+    """The commands' JSON; the previous text again when the numbers are the same (nine cycles
+    in ten: holding, or closing at a steady speed), since formatting the floats is most of the
+    cost. Equal, not identical: a -0.0 after a 0.0 is written 0.0, the same number."""
+    global _last_commands
+    values: list[Any] = [v for n, c in cmds.items() for v in (
+        n, c.controlword, c.mode, c.target_velocity_rad_s, c.current_limit_a)]  # fmt: skip
+    last_values, text = _last_commands
+    if values == last_values:
+        return text
+    text = _template(_COMMANDS, tuple(cmds)) % tuple(v for i, v in enumerate(values) if i % 5)
+    _last_commands = (values, text)
+    return text
+
+
 def _num(x: float) -> str:
     """A number as json.dumps writes it; NaN and infinities (x - x is NaN) as null."""
     return repr(x) if x - x == 0 else "null"
@@ -87,15 +121,12 @@ def encode_input(t_ns: int, logged: tuple[CoreInput, float]) -> bytes:
     if type(item) is Tick:
         # repr of every number, then one look for the letters of nan and inf: cheaper than
         # checking each number, and then only the rare record with one goes the slow way
-        feedback = ",".join(
-            [
-                f'"{n:d}":[{f.statusword:d},{f.position_counts:d},{f.velocity_rad_s!r},'
-                f"{f.current_a!r}]"
-                for n, f in item.feedback.items()
-            ]
-        )
+        fb = item.feedback
+        values = [v for f in fb.values() for v in (f.statusword, f.position_counts,
+                                                   f.velocity_rad_s, f.current_a)]  # fmt: skip
+        feedback = _template(_FEEDBACK, tuple(fb)) % tuple(values)
         if "n" not in feedback:
-            body = f'"t":{_num(now_s)},"kind":"Tick","feedback":{{{feedback}}}}}'
+            body = f'"t":{_num(now_s)},"kind":"Tick","feedback":{feedback}}}'
             return (_timestamp(t_ns) + body).encode()
     return encode_json(to_document(_INPUT, t_ns, input_document(item, now_s)))[:-1]
 
@@ -107,16 +138,9 @@ def output_body(actions: list[Action], now_s: float) -> bytes:
     transitions: list[list[Any]] = []
     for a in actions:
         if type(a) is Setpoints:
-            rows = ",".join(
-                [
-                    f'"{n:d}":[{c.controlword:d},{c.mode:d},{c.target_velocity_rad_s!r},'
-                    f"{c.current_limit_a!r}]"
-                    for n, c in a.commands.items()
-                ]
-            )
-            if "n" in rows:  # a NaN or an infinity (see encode_input)
+            commands = _commands_text(a.commands)
+            if "n" in commands:  # a NaN or an infinity (see encode_input)
                 return json_text(output_document(actions, now_s))[1:].encode()
-            commands = f"{{{rows}}}"
         elif type(a) is Finished:
             finished.append([a.command_id, a.ok, a.outcome, a.detail])
         elif type(a) is Transitioned:

@@ -191,14 +191,32 @@ class SessionLog:
     ) -> Iterator[LogMessage]:
         """The messages on `topics` (all when None) in file order, skipping damaged chunks;
         with `until_damage`, stopping at the first damage (a reader that needs every message
-        from the start, like the re-run, cannot go on past a gap)."""
+        from the start, like the re-run, cannot go on past a gap). File order is the order
+        recorded within a chunk stream: the recorder writes the raw frames in chunks of their
+        own (controller/logwrite.py), so /can/rx and /can/tx interleave with the other topics
+        chunk by chunk, not message by message."""
+        for topic, log_time_ns, data in self.records(topics, progress, until_damage=until_damage):
+            yield LogMessage(topic, log_time_ns, data)
+
+    def records(
+        self,
+        topics: Iterable[str] | None = None,
+        progress: Progress | None = None,
+        *,
+        until_damage: bool = False,
+        check_others: bool = True,
+    ) -> Iterator[tuple[str, int, bytes]]:
+        """`messages` as (topic, log time, data) tuples, for readers of very many messages (a
+        tuple costs a tenth of a LogMessage). With `check_others` False, a chunk that holds
+        none of `topics` (by its message index) is not decompressed just to look for damage:
+        the re-run wants the core's topics, and the frames' chunks are most of the file."""
         wanted = None if topics is None else self._channel_ids(topics)
         for chunk in self.chunks:
             if until_damage and any(d.offset < chunk.offset for d in self._damage):
                 return
             indexed = chunk.offset in self._indexed
             if wanted is not None and indexed and not wanted & chunk.counts.keys():
-                if chunk.offset not in self._checked:
+                if check_others and chunk.offset not in self._checked:
                     self._records(chunk)  # still checked, so the damage is known
                 continue
             records = self._records(chunk)
@@ -351,7 +369,7 @@ class SessionLog:
 
     def _chunk_messages(
         self, chunk: ChunkInfo, records: bytes, wanted: set[int] | None
-    ) -> Iterator[LogMessage]:
+    ) -> Iterator[tuple[str, int, bytes]]:
         channels = self.channels
         offsets = self._indexed_offsets(chunk, records, wanted)
         if offsets is None:
@@ -362,7 +380,7 @@ class SessionLog:
             length = _U64.unpack_from(records, at + 1)[0]
             channel, _, log_time, _ = unpack(records, at + _RECORD.size)
             begin = at + _RECORD.size + _MESSAGE_HEAD.size
-            yield LogMessage(channels[channel], log_time, records[begin : at + 9 + length])
+            yield channels[channel], log_time, records[begin : at + 9 + length]
 
     def _indexed_offsets(
         self, chunk: ChunkInfo, records: bytes, wanted: set[int] | None
@@ -385,7 +403,7 @@ class SessionLog:
                 return None
         return offsets
 
-    def _scan(self, records: bytes, wanted: set[int] | None) -> Iterator[LogMessage]:
+    def _scan(self, records: bytes, wanted: set[int] | None) -> Iterator[tuple[str, int, bytes]]:
         pos, size = 0, len(records)
         while pos + _RECORD.size <= size:
             opcode, length = _RECORD.unpack_from(records, pos)
@@ -396,7 +414,7 @@ class SessionLog:
                 channel, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, pos + _RECORD.size)
                 topic = self.channels.get(channel)
                 if topic is not None and (wanted is None or channel in wanted):
-                    yield LogMessage(topic, log_time, records[pos + 31 : end])
+                    yield topic, log_time, records[pos + 31 : end]
             pos = end
 
 

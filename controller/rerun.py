@@ -50,11 +50,11 @@ from controller.core import (
     Tick,
     Transitioned,
 )
-from controller.daemon import output_document
+from controller.corelog import output_body, output_document, record_body
 from controller.drive import DriveFeedback
 from controller.errors import ConfigError, GripperError
 from controller.gripper_setup import core_setup
-from controller.logread import LogMessage, Progress, SessionLog
+from controller.logread import Progress, SessionLog
 from controller.schemas import encode_json
 from protocol.cia402 import PowerState, state_from_statusword
 from protocol.errors import DecodeError
@@ -153,17 +153,17 @@ def _merged(base: dict[str, Any], changes: Mapping[str, Any]) -> dict[str, Any]:
 
 def input_from_document(doc: Mapping[str, Any]) -> tuple[CoreInput, float]:
     """A /core/input document back as the core input it logged, and its cycle time (the inverse
-    of `controller.daemon.input_document`)."""
+    of `controller.corelog.input_document`)."""
     t = float(doc["t"])
     kind = doc.get("kind")
     if kind == "Tick":
         feedback = {}
         for n, (statusword, position, velocity, current) in doc["feedback"].items():
-            node = int(n)
+            node = _NODE_IDS.get(n) or int(n)
             feedback[node] = DriveFeedback(
                 node, statusword, _power_state(statusword), position,
-                math.nan if velocity is None else velocity,  # the log writes NaN as null
-                math.nan if current is None else current, t,
+                _NAN if velocity is None else velocity,  # the log writes NaN as null
+                _NAN if current is None else current, t,
             )  # fmt: skip
         return Tick(feedback), t
     cls = _EVENT_TYPES.get(str(kind))
@@ -173,6 +173,11 @@ def input_from_document(doc: Mapping[str, Any]) -> tuple[CoreInput, float]:
     given = doc.get("fields", {})
     kwargs = {f.name: _field(hints[f.name], given[f.name]) for f in fields(cls) if f.name in given}
     return cls(**kwargs), t
+
+
+_NAN = math.nan
+_NODE_IDS = {str(n): n for n in range(1, 128)}
+_DECODE = json.JSONDecoder().decode
 
 
 @functools.lru_cache(maxsize=256)
@@ -204,8 +209,7 @@ def rerun(
     core = GripperCore(core_setup(config, load_params(config.model_params)))
     run = _Run(core, stop_at_first)
     topics = (INPUT_TOPIC, OUTPUT_TOPIC, TRANSITIONS_TOPIC)
-    messages = log.messages(topics, progress, until_damage=True)
-    run.consume(messages)
+    run.consume(log.records(topics, progress, until_damage=True, check_others=False))
     if run.inputs == 0 and not run.stopped:
         raise RerunError(f"{log.path}: no /core/input messages: nothing to re-run")
     stopped = run.stopped
@@ -225,7 +229,12 @@ def rerun(
 
 
 class _Run:
-    """The re-run's state: the input waiting for its logged decisions, the tallies."""
+    """The re-run's state: the input waiting for its logged decisions, the tallies.
+
+    A logged decision is compared as bytes first: `output_body` writes the re-run's decision
+    exactly as the recorder wrote the logged one, so equal bytes are equal decisions, and only
+    a record that differs (a divergence, or one written some other way) is decoded and compared
+    as JSON. Nearly every record is equal, and decoding it was most of the re-run's time."""
 
     def __init__(self, core: GripperCore, stop_at_first: bool) -> None:
         self.core = core
@@ -236,22 +245,23 @@ class _Run:
         self.stopped = ""
         self.logged_transitions: list[tuple[float, str]] = []
         self.rerun_transitions: list[tuple[float, str]] = []
-        self._pending: tuple[int, str, float, dict[str, Any]] | None = None
+        self._pending: tuple[int, str, float, list[Action]] | None = None
         self._pending_texts: list[str] = []  # /transitions after an input with no /core/output
 
-    def consume(self, messages: Iterator[LogMessage]) -> None:
-        for message in messages:
-            if message.topic == INPUT_TOPIC:
-                self._settle_unlogged()
+    def consume(self, records: Iterator[tuple[str, int, bytes]]) -> None:
+        for topic, _, data in records:
+            if topic == INPUT_TOPIC:
+                if self._pending is not None:
+                    self._settle_unlogged()
                 if self.stopped or (self.stop_at_first and self.first is not None):
                     return
-                self._handle(message.json())
-            elif message.topic == OUTPUT_TOPIC:
+                self._handle(_DECODE(data.decode("utf-8")))
+            elif topic == OUTPUT_TOPIC:
                 if self._pending is not None:
-                    self._compare(self._pending, message.json())
+                    self._compare(self._pending, data)
                     self._pending = None
             elif self._pending is not None:
-                self._pending_texts.append(str(message.json().get("message", "")))
+                self._pending_texts.append(str(_DECODE(data.decode("utf-8")).get("message", "")))
         self._settle_unlogged()
 
     def _handle(self, doc: dict[str, Any]) -> None:
@@ -264,18 +274,23 @@ class _Run:
         except GripperError as exc:
             self.stopped = f"input {index} ({doc['kind']}) at t = {t:.3f} s: the core raised {exc}"
             return
-        self._note_transitions(actions, t)
-        self._pending = (index, str(doc["kind"]), t, output_document(actions, t))
-        self._pending_texts = []
-
-    def _note_transitions(self, actions: list[Action], t: float) -> None:
         for a in actions:
-            if isinstance(a, Transitioned):
+            if type(a) is Transitioned:
                 self.rerun_transitions.append((t, _transition_text(a)))
+        self._pending = (index, str(doc["kind"]), t, actions)
+        if self._pending_texts:
+            self._pending_texts = []
 
-    def _compare(self, pending: tuple[int, str, float, dict[str, Any]], logged: Any) -> None:
-        index, kind, t, decided = pending
+    def _compare(self, pending: tuple[int, str, float, list[Action]], data: bytes) -> None:
+        index, kind, t, actions = pending
         self.compared += 1
+        if output_body(actions, t) == record_body(data):
+            for a in actions:
+                if type(a) is Transitioned:
+                    self.logged_transitions.append((t, _transition_text(a)))
+            return
+        logged = _DECODE(bytes(data).decode("utf-8"))
+        decided = output_document(actions, t)
         for text in (_text(row) for row in logged.get("transitions", [])):
             self.logged_transitions.append((t, text))
         differ = [
@@ -293,9 +308,9 @@ class _Run:
         """The input before had no /core/output: compare its state changes as text."""
         if self._pending is None:
             return
-        index, kind, t, decided = self._pending
+        index, kind, t, actions = self._pending
         self._pending = None
-        mine = [_text(row) for row in decided["transitions"]]
+        mine = [_text(row) for row in output_document(actions, t)["transitions"]]
         self.logged_transitions.extend((t, text) for text in self._pending_texts)
         if mine != self._pending_texts:
             logged = {"transitions": self._pending_texts}

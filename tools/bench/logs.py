@@ -4,10 +4,12 @@ The session is made once and kept in the system's temp directory (making it take
 minute): the core, driven by a small joint-space stand-in for the gripper (each motor follows
 its speed demand between end stops; at a stop, or against an object, it stands at its current
 limit), is homed and then grasps and opens every 10 s for 10 minutes. It is logged the way the
-daemon logs: each cycle's 7 frames sent and 6 received, every core input and output, drive
-states at 100 Hz, the gripper state at 20 Hz, transitions and commands, in chunks of 128 KiB.
+daemon logs, through its SessionRecorder: each cycle's 7 frames sent and 6 received, every core
+input and output, drive states at 100 Hz, the gripper state at 20 Hz, transitions and commands.
 
-Goals: `log info` at most 5 s; `rerun` at least 50 times faster than the session's 600 s.
+Goals: `log info` at most 5 s; `rerun` at least 50 times faster than the session's 600 s (80x
+is this project's aim, so that a loaded machine still makes 50x). The rerun is timed three
+times, the median reported. `DaemonRecording` (below) is the cycle benchmark's recording side.
 """
 
 from __future__ import annotations
@@ -20,8 +22,6 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-from mcap.writer import CompressionType, Writer
 
 from controller.config import dump_config, load_config
 from controller.core import (
@@ -38,16 +38,16 @@ from controller.core import (
     Tick,
     Transitioned,
 )
-from controller.corelog import encode_input, encode_output, input_document, output_document
+from controller.corelog import encode_input, encode_output
 from controller.daemon import DRIVE_STATE_PERIOD_S, STATUS_PERIOD_S
 from controller.drive import DriveCommand, DriveFeedback
 from controller.foxglove import SceneEncoder
 from controller.gripper_setup import core_setup
 from controller.logread import SessionLog
-from controller.recorder import SessionRecorder, session_metadata
+from controller.recorder import Attachment, SessionRecorder, session_metadata
 from controller.rerun import rerun
-from controller.schemas import TOPICS, encode_json
 from protocol.cia402 import PowerState
+from protocol.frame import Frame
 from sim.model.params import load_params
 from tools.bench import Result, median_time_s
 from tools.log_cmds import summarize
@@ -55,7 +55,7 @@ from tools.log_cmds import summarize
 SESSION_S = 600.0
 PERIOD_S = 0.002
 GRASP_EVERY_S = 10.0
-_VERSION = 1  # bump when the synthetic session changes
+_VERSION = 2  # bump when the synthetic session changes
 _ROOT = Path(__file__).resolve().parent.parent.parent
 _CORE_SOURCES = (
     *(_ROOT / "controller").glob("*.py"),
@@ -112,29 +112,29 @@ class _Plant:
 
 
 class _Log:
-    """Writes documents as the recorder does (JSON with the topics' schemas, 128 KiB chunks)."""
+    """Writes as the daemon does: through the SessionRecorder, the frames as Frames, the core's
+    records from the Tick and the actions (controller/corelog.py), the rest as documents."""
 
     def __init__(self, path: Path, config_yaml: str, metadata: dict[str, str]) -> None:
-        self._file = open(path, "wb")  # noqa: SIM115 (closed by close())
-        self._writer = Writer(self._file, chunk_size=128 * 1024, compression=CompressionType.ZSTD)
-        self._writer.start(profile="", library="linkgrip")
-        self._channels = {}
-        for topic in TOPICS.values():
-            schema = self._writer.register_schema(
-                topic.schema_name, "jsonschema", topic.schema_json
-            )
-            self._channels[topic.name] = self._writer.register_channel(topic.name, "json", schema)
-        self._writer.add_metadata("linkgrip", metadata)
-        self._writer.add_attachment(0, 0, "config.yaml", "application/yaml", config_yaml.encode())
+        config = Attachment("config.yaml", "application/yaml", config_yaml.encode())
+        self._recorder = SessionRecorder(path.open("wb"), path=path, metadata=metadata,
+                                         attachments=(config,))  # fmt: skip
 
-    def write(self, topic: str, t_ns: int, doc: dict[str, Any]) -> None:
-        sec, nsec = divmod(t_ns, 1_000_000_000)
-        data = encode_json({"timestamp": {"sec": sec, "nsec": nsec}, **doc})[:-1]
-        self._writer.add_message(self._channels[topic], t_ns, data, t_ns)
+    def write(self, topic: str, t_ns: int, obj: Any, encode: Any = None) -> None:
+        """Record; while the writer thread is behind (the queue is full), wait for it: this
+        session is made faster than real time, and must lose nothing."""
+        recorder = self._recorder
+        while not (
+            recorder.record(topic, t_ns, obj)
+            if encode is None
+            else recorder.record_with(topic, t_ns, encode, obj)
+        ):
+            time.sleep(0.005)
 
     def close(self) -> None:
-        self._writer.finish()  # type: ignore[no-untyped-call]
-        self._file.close()
+        self._recorder.close()
+        if self._recorder.statistics().error is not None:
+            raise RuntimeError(f"the bench session: {self._recorder.statistics().error}")
 
 
 def make_session(path: Path) -> None:
@@ -188,9 +188,9 @@ def _fields(cmd: Any) -> list[Any]:
 
 def _handler(core: GripperCore, log: _Log) -> Any:
     def handle(item: CoreInput, now: float, t_ns: int) -> list[Action]:
-        log.write("/core/input", t_ns, input_document(item, now))
+        log.write("/core/input", t_ns, (item, now), encode_input)
         actions = core.handle(item, now)
-        log.write("/core/output", t_ns, output_document(actions, now))
+        log.write("/core/output", t_ns, (actions, now), encode_output)
         for a in actions:
             if isinstance(a, Transitioned):
                 text = f"{a.old.value} -> {a.new.value} on {a.event.value}: {a.detail}"
@@ -210,8 +210,8 @@ def _frames(log: _Log, t_ns: int, tick: Tick) -> None:
         log.write("/can/rx", t_ns, _frame(_TPDO2 + node, bytes(4)))
 
 
-def _frame(cob_id: int, data: bytes) -> dict[str, Any]:
-    return {"id": cob_id, "extended": False, "rtr": False, "dlc": len(data), "data": data.hex()}
+def _frame(cob_id: int, data: bytes) -> Frame:
+    return Frame(cob_id, data)
 
 
 class DaemonRecording:
@@ -313,9 +313,13 @@ def session_path() -> Path:
 def run() -> list[Result]:
     path = session_path()
     info_s = median_time_s(lambda: summarize(SessionLog(path)), repeats=3)
-    start = time.perf_counter()
-    result = rerun(SessionLog(path))
-    rerun_s = time.perf_counter() - start
+    results = []
+
+    def once() -> None:
+        results.append(rerun(SessionLog(path)))
+
+    rerun_s = median_time_s(once, repeats=3)
+    result = results[-1]
     speed = SESSION_S / rerun_s
     return [
         Result("log info, 10-min session at 2 ms", info_s, "s", "<= 5 s", info_s <= 5.0),
