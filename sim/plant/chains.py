@@ -89,11 +89,23 @@ def free_finger(terms: FingerTerms, generalized: Sequence[float]) -> FreeFinger:
 
 def _wheel(f: FreeFinger, row: int, other_acceleration: float) -> tuple[float, float]:
     """(effective inertia, load) the wheel on `row` (0 theta1, 1 theta3) presents with the
-    other chain's acceleration held."""
-    m11, m13, _, m33, _, _ = f.minv
+    other chain's acceleration held, and theta4's at zero.
+
+    theta4 is light and, in contact, held stiffly by the implicit update (`_light`); its
+    explicit acceleration here (free[2], 1e4 rad/s^2 under a pad pressed on a coin) is one
+    it never has, and through m14 it would pull the wheel: a worm at rest, seeing no
+    friction (zero at zero slip), restarts every other step and ratchets the squeeze to 8x
+    what its motor can push (tests/plant/test_contact_wedge.py). Held, the wheel carries the
+    contacts' full theta1 torque, as the worm does in a static squeeze (a finger's inertia,
+    theta4's reaction included, is 0.3 % of the rotor's reflected through the worm)."""
+    m11, m13, m14, m33, m34, m44 = f.minv
+    a1, a3, a4 = f.free
+    # D^-1 with theta4's acceleration held at zero (a constraint torque on theta4)
+    m11, m13, m33 = m11 - m14 * m14 / m44, m13 - m14 * m34 / m44, m33 - m34 * m34 / m44
+    free = (a1 - m14 * a4 / m44, a3 - m34 * a4 / m44)
     own, other = (m11, m33) if row == 0 else (m33, m11)
     gain = own - m13 * m13 / other
-    offset = f.free[row] + m13 * (other_acceleration - f.free[1 - row]) / other
+    offset = free[row] + m13 * (other_acceleration - free[1 - row]) / other
     return 1.0 / gain, offset / gain
 
 

@@ -25,12 +25,6 @@ FORCE_N = 3.0
 Z_SPEED_M_S = 0.010
 COIN_ON_TABLE_Y_M = 0.149125  # its centre, in coin_table.yaml
 
-PLANT_RATCHET = (
-    "the plant's close worm ratchets the pinch to 45 N for 3 N (sim/plant/chains.py `_wheel`: "
-    "tests/plant/test_contact_wedge.py); then the coin is crushed or the pads close past it. "
-    "With the reduction holding theta4's acceleration (the contact-lift report) the coin is "
-    "lifted and held"
-)
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,7 +51,6 @@ async def lift_the_coin(rig: Rig) -> Lift:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=PLANT_RATCHET)
 async def test_contact_lift_takes_the_coin_off_the_table(gripper: GripperFactory) -> None:
     """Once the arm has lifted 30 mm: the coin is off the table, between the pads, which
     still press on it, and the gripper holds."""
@@ -75,12 +68,12 @@ async def test_contact_lift_takes_the_coin_off_the_table(gripper: GripperFactory
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        f"{PLANT_RATCHET}; and even then the pads hold it at 1.3-4.4 N for 3 N (median "
-        "3.5-3.7 N): the coin, 1.75 mm thick, is held by its top corners against the pads' "
-        "round ends (the 3 mm radius of the distal capsule), which squeeze it out at "
-        "0.1 mm/s through the regularised friction; the pad force relaxes as it creeps, and "
-        "each time motor 1 starts again the drive's velocity loop, its integral at the limit "
-        "after the stall, lunges to 15 mrad/s and the worm locks 1-2 N more"
+        "the pads hold it at 1.3-4.4 N for 3 N (median 3.5-3.7 N): the coin, 1.75 mm thick, "
+        "is held by its top corners against the pads' round ends (the 3 mm radius of the "
+        "distal capsule), which squeeze it out at 0.1 mm/s through the regularised friction; "
+        "the pad force relaxes as it creeps, and each time motor 1 starts again the drive's "
+        "velocity loop, its integral at the limit after the stall, lunges to 15 mrad/s and "
+        "the worm locks 1-2 N more"
     ),
 )
 async def test_contact_lift_holds_the_coin_with_the_requested_force(

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import math
 
-import pytest
-
 from sim.drive.plant_io import DriveCommand
 from sim.model.params import load_params
 from sim.plant import load_actuators
@@ -96,17 +94,6 @@ def pinch() -> tuple[PlantParams, GripperState, StepTruth]:
     return params, state, truth
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "sim/plant/chains.py `_wheel` reduces a finger to its wheel with theta4 free, at theta4's "
-        "explicit acceleration (1e4 rad/s^2 under a stiff pad contact: the implicit update then "
-        "hardly moves it), which through m14 pulls the wheel closed whenever friction, zero at "
-        "rest, leaves theta4 unbalanced: the chain restarts every other step and squeezes 45 N "
-        "(8x what the motor can push). Fixed by holding theta4's acceleration in the reduction "
-        "(the contact-lift report has the change)"
-    ),
-)
 def test_the_pinch_on_the_table_ends_at_what_the_motor_can_push() -> None:
     params, state, truth = pinch()
     assert state.right.theta4_rad > GRIPPER.finger.geometry.theta4_min_rad + math.radians(3.0)
