@@ -13,7 +13,8 @@ import pytest
 
 from controller.config import load_config
 from controller.force_map import PARALLEL_THETA4_RAD, Circle
-from controller.grasps.adaptive import AdaptiveGrasp, Squeeze
+from controller.grasps.adaptive import AdaptiveGrasp
+from controller.grasps.adaptive_end import Squeeze
 from controller.gripper_setup import core_setup
 from controller.plans import Context, GraspRequest, Joints
 from sim.model import finger_pose, load_params, theta1_from_theta2
