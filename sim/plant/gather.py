@@ -133,7 +133,8 @@ class ContactGather:
         derived = self.params.derived
         found: list[tuple[Shape, Party, int, tuple[float, float, float, float] | None]] = []
         for k, fixture in enumerate(self.params.fixtures):
-            fb, shape = derived.fixture_bounds[k], fixture.shape
+            fb: tuple[float, float, float, float] | None = derived.fixture_bounds[k]
+            shape = fixture.shape
             if fb is None:
                 if isinstance(shape, HalfPlane) and _box_below(shape, box):
                     found.append((shape, derived.fixture_parties[k], k, fb))
