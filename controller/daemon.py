@@ -457,7 +457,6 @@ class Daemon:
                 "/core/output", time.time_ns(), encode_output, (actions, now_s)
             )
 
-
     def _record_drives(self) -> None:
         for role, node in zip(ROLES, self.config.nodes.as_tuple(), strict=True):
             doc = self._drive_document(role, node)

@@ -204,19 +204,16 @@ class SessionLog:
         progress: Progress | None = None,
         *,
         until_damage: bool = False,
-        check_others: bool = True,
     ) -> Iterator[tuple[str, int, bytes]]:
         """`messages` as (topic, log time, data) tuples, for readers of very many messages (a
-        tuple costs a tenth of a LogMessage). With `check_others` False, a chunk that holds
-        none of `topics` (by its message index) is not decompressed just to look for damage:
-        the re-run wants the core's topics, and the frames' chunks are most of the file."""
+        tuple costs a tenth of a LogMessage)."""
         wanted = None if topics is None else self._channel_ids(topics)
         for chunk in self.chunks:
             if until_damage and any(d.offset < chunk.offset for d in self._damage):
                 return
             indexed = chunk.offset in self._indexed
             if wanted is not None and indexed and not wanted & chunk.counts.keys():
-                if check_others and chunk.offset not in self._checked:
+                if chunk.offset not in self._checked:
                     self._records(chunk)  # still checked, so the damage is known
                 continue
             records = self._records(chunk)

@@ -240,4 +240,3 @@ class McapStreamWriter:
     def _write(self, data: bytes | bytearray) -> None:
         self._out.write(data)
         self._pos += len(data)
-

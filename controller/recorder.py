@@ -191,9 +191,7 @@ class SessionRecorder:
         with self._count_lock:
             target = self._taken + len(self._pending)
         with self._flushed:
-            self._flushed.wait_for(
-                lambda: self._flushed_upto >= target or self._stopped, timeout_s
-            )
+            self._flushed.wait_for(lambda: self._flushed_upto >= target or self._stopped, timeout_s)
             return self._flushed_upto >= target and self._error is None
 
     def close(self) -> None:

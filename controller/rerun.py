@@ -209,7 +209,9 @@ def rerun(
     core = GripperCore(core_setup(config, load_params(config.model_params)))
     run = _Run(core, stop_at_first)
     topics = (INPUT_TOPIC, OUTPUT_TOPIC, TRANSITIONS_TOPIC)
-    run.consume(log.records(topics, progress, until_damage=True, check_others=False))
+    # Chunks without core records (the frames') are still decompressed and checked: damage
+    # anywhere stops the re-run there, as the tools say (about 4 % of a re-run's time).
+    run.consume(log.records(topics, progress, until_damage=True))
     if run.inputs == 0 and not run.stopped:
         raise RerunError(f"{log.path}: no /core/input messages: nothing to re-run")
     stopped = run.stopped

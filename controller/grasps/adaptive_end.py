@@ -60,11 +60,11 @@ class SqueezeEnd:
     two_point_theta1: float | None
 
     TIP_APPROACH_MARGIN_RAD = math.radians(2.0)  # the tips come this close at speed
-    TIP_RETRY_BACK_OFF_RAD = math.radians(3.0)  # after the search's stall: release its impact
+    TIP_RETRY_BACK_OFF_RAD = math.radians(1.5)  # after the search's stall: release its impact
     TIP_FIND_SPEED_RAD_S = 0.3  # the tips' turn in to find the object (its impact presses in)
     TIP_SQUEEZE_SPEED_RAD_S = 0.02  # slow: a faster tip locks its impact into the worm
     TIP_TOUCH_SPEED_RAD_S = 0.006  # slower still where the object is expected: at 0.02 rad/s
-    TIP_NEAR_RAD = math.radians(0.8)  # the reflected rotor's impact adds 15 % to 2 N
+    TIP_NEAR_RAD = math.radians(0.5)  # the reflected rotor's impact adds 15 % to 2 N
 
     def _theta2_theta4(self, theta1: float) -> tuple[float, float]:
         raise NotImplementedError  # AdaptiveGrasp's
