@@ -6,9 +6,11 @@ client and a bus listener here. Each sample is a pair of calls from the gripper 
 holding: `grasp` (closing under a force limit), then `open`, which preempts the grasp and
 returns when the fingers are open again. A call's latency runs from just before the client
 writes its request to the hub's timestamp of the first close-motor RPDO1 that carries the new
-motion: its target velocity 0x60FF turned the other way (holding: within `_VELOCITY_STEP`
-units of 0, as the position loop trims it; closing; opening). The hub stamps a frame when it
-relays it: the time it was on the bus. A grasp starts only after the motor has held still
+motion: its target velocity 0x60FF turned another way (holding: within `_VELOCITY_STEP`
+units of 0, as the position loop trims it; closing; opening), or its current limit 0x6073
+moved by `_LIMIT_STEP` or more (the grasp's force limit, the open's motion limit; a limit
+worked out again as the fingers move changes by a unit or two). The hub stamps a frame when
+it relays it: the time it was on the bus. A grasp starts only after the motor has held still
 for `_HOLDING_FRAMES` cycles.
 
 The issue states no goal for this latency: the figures are reported, with the cycle rate the
@@ -48,6 +50,7 @@ GRASP_WIDTH_M, GRASP_FORCE_N = 0.01, 5.0
 CLOSE_RPDO1 = 0x201  # node 1, the close motor: controlword, 0x6073, 0x60FF (CORE_LAYOUT)
 _RPDO1 = struct.Struct("<HHi")
 _VELOCITY_STEP = 100  # 0x60FF units; a motion's target is thousands, holding trims by a few
+_LIMIT_STEP = 50  # 0x6073 per mille: hold 180, grasp 366 at 5 N, open 1619 in the simulation
 _HOLDING_FRAMES = 20  # RPDO1s in a row, before a grasp: the open before it has settled
 _START_TIMEOUT_S = 60.0
 _CHANGE_TIMEOUT_S = 2.0
@@ -72,25 +75,27 @@ def _direction(velocity: int) -> int:
 class _Tap:
     """The close motor's RPDO1s as the listener sees them: `wait_holding` until it has held
     still for a while, then `arm` for the first one stamped after a call whose target velocity
-    turned another way (a grasp from holding closes, an open preempting it reverses)."""
+    turned another way or whose current limit moved (see the module's docstring)."""
 
     def __init__(self) -> None:
-        self._direction = 0  # of the latest RPDO1
+        self._last = (0, 0)  # (0x6073, direction) of the latest RPDO1
         self._held = 0  # RPDO1s in a row with the close motor holding
         self._holding: tuple[int, asyncio.Future[None]] | None = None
-        self._armed: tuple[int, float, asyncio.Future[float]] | None = None
+        self._armed: tuple[tuple[int, int], float, asyncio.Future[float]] | None = None
 
     def __call__(self, msg: can.Message) -> None:
         if msg.arbitration_id != CLOSE_RPDO1 or len(msg.data) != _RPDO1.size:
             return
-        direction = _direction(_RPDO1.unpack(msg.data)[2])
-        self._direction = direction
+        _, limit, velocity = _RPDO1.unpack(msg.data)
+        direction = _direction(velocity)
+        self._last = limit, direction
         self._held = self._held + 1 if direction == 0 else 0
         if self._holding is not None and self._held >= self._holding[0]:
             _resolve(self._holding[1], None)
         if self._armed is not None:
-            before, sent_s, hit = self._armed
-            if direction != before and msg.timestamp >= sent_s:
+            (limit_before, direction_before), sent_s, hit = self._armed
+            moved = direction != direction_before or abs(limit - limit_before) >= _LIMIT_STEP
+            if moved and msg.timestamp >= sent_s:
                 _resolve(hit, msg.timestamp)
 
     async def wait_holding(self, frames: int) -> None:
@@ -102,7 +107,7 @@ class _Tap:
 
     def arm(self, sent_s: float) -> asyncio.Future[float]:
         hit: asyncio.Future[float] = asyncio.get_running_loop().create_future()
-        self._armed = self._direction, sent_s, hit
+        self._armed = self._last, sent_s, hit
         return hit
 
 
