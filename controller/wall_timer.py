@@ -6,7 +6,7 @@ arriving 0.05 ms before the deadline leaves 0.05 ms to wait, which becomes 1 ms,
 starts a whole 1 kHz period late (an overrun). Measured on the cycle benchmark at 1 kHz: start
 lateness p50 0.3 ms, p90 1.04 ms, and one cycle in eight counted as an overrun for that alone.
 
-On Linux a timerfd (CLOCK_MONOTONIC, nanoseconds, no timer slack) armed for the deadline and
+On Linux a timerfd (CLOCK_MONOTONIC, nanosecond resolution) armed for the deadline and
 watched by the loop wakes it on time. Elsewhere, or where libc has no timerfd, `loop.call_at`
 is used with its millisecond granularity.
 """
