@@ -53,6 +53,11 @@ _log = logging.getLogger(__name__)
 
 FRAME_TOPICS = ("/can/rx", "/can/tx")  # in a chunk stream of their own (controller/logwrite.py)
 _DRAIN_S = 0.01  # the writer wakes this often: no thread wake-up per message
+# The writer holds the GIL while it encodes, and the loop waits for it when a frame arrives:
+# after every _SLICE messages (about 0.2 ms of work) it sleeps a moment, which hands the GIL
+# over to a waiting loop (a zero sleep would not: the writer would take it straight back).
+_SLICE = 128
+_YIELD_S = 20e-6
 
 
 @dataclass(frozen=True, slots=True)
@@ -280,6 +285,7 @@ class SessionRecorder:
         with self._count_lock:  # so that wait_flushed counts each message exactly once
             batch = [popleft() for _ in range(len(self._pending))]
             self._taken += len(batch)
+        written = 0
         for channel, t_ns, encode, obj in batch:
             try:
                 data = encode(t_ns, obj)
@@ -294,10 +300,13 @@ class SessionRecorder:
             entries += (t_ns, len(buf))
             buf += head(0x05, MESSAGE_OVERHEAD + len(data), channel, 0, t_ns, t_ns)
             buf += data
-            self._written += 1
+            written += 1
             if len(buf) >= chunk_bytes:
                 writer.close_chunk(stream)
                 self._chunks, self._bytes = writer.chunks, writer.bytes_written
+            if not written % _SLICE:
+                time.sleep(_YIELD_S)  # let the loop have the GIL: see _SLICE
+        self._written += written
         return len(batch)
 
     def _mark_flushed(self, processed: int) -> None:

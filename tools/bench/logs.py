@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import statistics
 import tempfile
 import time
 from collections.abc import Callable, Mapping
@@ -314,16 +315,22 @@ def run() -> list[Result]:
     path = session_path()
     info_s = median_time_s(lambda: summarize(SessionLog(path)), repeats=3)
     results = []
+    cpu_s: list[float] = []
 
     def once() -> None:
+        start = time.process_time()
         results.append(rerun(SessionLog(path)))
+        cpu_s.append(time.process_time() - start)
 
     rerun_s = median_time_s(once, repeats=3)
     result = results[-1]
     speed = SESSION_S / rerun_s
+    cpu_speed = SESSION_S / statistics.median(cpu_s)
     return [
         Result("log info, 10-min session at 2 ms", info_s, "s", "<= 5 s", info_s <= 5.0),
         Result("rerun, 10-min session at 2 ms: x real time", speed, "x", ">= 50x", speed >= 50.0),
+        # the same per second of this process's CPU: what an unloaded machine would show
+        Result("rerun: x real time per CPU second", cpu_speed, "x"),
         Result(
             "rerun: decisions reproduced (1 = yes)",
             float(result.reproduced),
