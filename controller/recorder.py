@@ -9,8 +9,8 @@ frames it into chunks (controller/logwrite.py), compresses them (zstd) and write
 frames go into chunks of their own, so the tools that read the rest decompress none of them.
 
 What recording costs is what the process spends on it, whichever thread (the GIL is shared):
-a queued message costs the cycle about half a microsecond, and the writer a few more. Waking once
-per message instead (a queue.Queue) cost more than the encoding itself.
+a queued message costs the cycle under a microsecond, and the writer one to three more. Waking
+the writer once per message instead (a queue.Queue) cost more than the encoding itself.
 
 Chunks are closed by the writer thread itself: at `chunk_bytes` of uncompressed records, or
 `flush_interval_s` after the last flush, whichever is first; then the file is flushed. So a
