@@ -207,3 +207,27 @@ def test_a_log_in_the_first_format_reads_with_every_tool(
 def assert_json(capsys: pytest.CaptureFixture[str], *argv: str) -> Any:
     assert cli.main([*argv, "--json"]) == 0
     return json.loads(capsys.readouterr().out)
+
+
+def test_the_frame_monitor_never_blocks_it_drops_and_counts() -> None:
+    class Stalled(KeptStream):
+        gate = threading.Event()
+
+        def write(self, data: Any) -> int:
+            self.gate.wait()
+            return super().write(data)
+
+    stream = Stalled()  # the disk is stalled from the first byte on
+    recorder = SessionRecorder(stream, queue_size=5)
+    monitor = recorder.frame_monitor()
+    for n in range(8):
+        monitor(Frame(0x181, bytes([n])), Direction.RX, 0.0)
+    assert recorder.statistics().messages_dropped == 3
+    with pytest.raises(ValueError, match="unknown topic"):
+        recorder.record_with("/gossip", T_NS, encode_input, None)
+    Stalled.gate.set()
+    recorder.close()
+    monitor(Frame(0x181), Direction.RX, 0.0)  # after close: dropped, counted
+    assert recorder.statistics().messages_dropped == 4
+    log = SessionLog("x.mcap", stream.contents)
+    assert [m.json()["data"] for m in log.messages(["/can/rx"])] == ["00", "01", "02", "03", "04"]
