@@ -69,3 +69,8 @@ pad_thickness_mm: 5.0
 # The phalanges are 6 mm thick in the finger's plane (the link estimate's bars): an object
 # touches their faces 3 mm from the link lines the paper's statics use.
 phalanx_thickness_mm: 6.0
+# The fingertip pad's edge is rounded to 1.5 mm (a rubber pad's moulded edge; the pads' ends
+# are what slide under a coin or a card on a table). With the phalanx's 3 mm half thickness as
+# the pad's end radius, a 1.75 mm coin is held only by its top corners, at ~34 deg, and squeezed
+# out of the pinch: the contact-lift measured 1.3-4.4 N for 3 N with 3 mm, 3.2 N with 1.5 mm.
+pad_edge_radius_mm: 1.5

@@ -115,6 +115,7 @@ class GripperParams:
     palm_spacing_m: float
     pad_thickness_m: float  # fingertip pad, on the object side of the distal line K-I
     phalanx_thickness_m: float  # the phalanges' thickness in the finger's plane (contact faces)
+    pad_edge_radius_m: float  # the fingertip pad's rounded edge (its ends meet a table first)
 
 
 def load_params(path: str | Path | None = None) -> GripperParams:
@@ -220,6 +221,7 @@ class _Builder:
             palm_spacing_m=self.non_negative(tree, "", "palm_spacing_mm") * _MM,
             pad_thickness_m=self.non_negative(tree, "", "pad_thickness_mm") * _MM,
             phalanx_thickness_m=self.positive(tree, "", "phalanx_thickness_mm") * _MM,
+            pad_edge_radius_m=self.positive(tree, "", "pad_edge_radius_mm") * _MM,
         )
 
     def finger(self, tree: Mapping[str, Any], path: str) -> FingerParams:

@@ -46,14 +46,14 @@ class FingerGeometryCache:
     pad_offset_m: float  # the distal capsule's core, moved toward the object (see `capsules`)
 
 
-def geometry_cache(gripper: GripperParams, link_radius_m: float) -> FingerGeometryCache:
+def geometry_cache(gripper: GripperParams, pad_radius_m: float) -> FingerGeometryCache:
     """The distal capsule's inner face is the fingertip pad's face: its core sits
-    pad_thickness - radius inside the line K-I (never outside it)."""
+    pad_thickness - pad_radius inside the line K-I (never outside it)."""
     g = gripper.finger.geometry
     turn = g.phi_fbg_rad + math.pi / 2.0
     return FingerGeometryCache(
         g.l_ab_m, g.l_bk_m, g.l_ki_m, math.cos(turn), math.sin(turn),
-        max(gripper.pad_thickness_m - link_radius_m, 0.0),
+        max(gripper.pad_thickness_m - pad_radius_m, 0.0),
     )  # fmt: skip
 
 

@@ -150,7 +150,7 @@ class ContactGather:
         """Each phalanx against what its finger's bounding box reaches: a disc or a plane
         by its own cheap exact test, anything else after the phalanx's bounding box."""
         half = self.params.gripper.palm_spacing_m / 2.0
-        radius = self.params.link_radius_m
+        radius, pad = self.params.link_radius_m, self.params.pad_radius_m
         px, py = self.palm
         links = self.params.derived.links
         for frame in frames:
@@ -161,11 +161,13 @@ class ContactGather:
             ]
             xs = [e[0] for pair in ends for e in pair]
             ys = [e[1] for pair in ends for e in pair]
-            box = (min(xs) - radius, min(ys) - radius, max(xs) + radius, max(ys) + radius)
-            candidates = self._candidates(box, radius)
+            reach = max(radius, pad)
+            box = (min(xs) - reach, min(ys) - reach, max(xs) + reach, max(ys) + reach)
+            candidates = self._candidates(box, reach)
             for shape, other, pair, bounds_ in candidates:
                 for c_index, (a, b) in enumerate(ends):
-                    found = self._link_contacts(a, b, radius, shape, bounds_)
+                    r = pad if c_index == 2 else radius  # A-B, B-K, then the pad K'-I'
+                    found = self._link_contacts(a, b, r, shape, bounds_)
                     if found:
                         on, body = links[frame.finger][c_index], CAPSULE_BODIES[c_index]
                         for c in found:

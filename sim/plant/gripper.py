@@ -130,6 +130,7 @@ class PlantParams:
     geometry: FingerGeometryCache
     actuators: Actuators
     link_radius_m: float  # the phalanges' half thickness
+    pad_radius_m: float  # the distal capsule's: the pad's edge (its face stays the pad's)
     contact: ContactParams  # every pair; the friction coefficient is the pair's (see below)
     stopper_stiffness_nm_per_rad: float
     stopper_damping_nm_s_per_rad: float
@@ -237,6 +238,7 @@ def plant_params(
     obstacles_palm: Sequence[Shape] = (),
     *,
     link_radius_m: float | None = None,
+    pad_radius_m: float | None = None,
     contact: ContactParams = DEFAULT_CONTACT,
     stopper_stiffness_nm_per_rad: float = 50.0,
     stopper_damping_nm_s_per_rad: float = 0.05,
@@ -252,12 +254,14 @@ def plant_params(
     schedules are given. Gravity is the finger model's (`FingerParams.gravity_m_s2`, right
     finger = palm axes); the left finger's model gets it mirrored.
 
-    Defaults: the phalanges as thick as the parameters say (6 mm, the link estimate's);
+    Defaults: the phalanges as thick as the parameters say (6 mm, the link estimate's), the
+    distal capsule as round as the pad's edge (`pad_edge_radius_m`, its face at the pad's);
     `DEFAULT_CONTACT` (a rubber pad, see there); a stopper of 50 N m/rad, so that the 40 Nmm
     preload sinks 0.05 deg.
     """
     gx, gy = gripper.finger.gravity_m_s2
     radius = gripper.phalanx_thickness_m / 2.0 if link_radius_m is None else link_radius_m
+    pad_radius = gripper.pad_edge_radius_m if pad_radius_m is None else pad_radius_m
     named = tuple(
         Fixture(f"obstacle {k}", s, contact.friction_coefficient)
         for k, s in enumerate(obstacles_palm)
@@ -268,9 +272,10 @@ def plant_params(
             finger_dynamics(gripper.finger, gravity_m_s2=(-gx, gy)),
             finger_dynamics(gripper.finger),
         ),
-        geometry=geometry_cache(gripper, radius),
+        geometry=geometry_cache(gripper, pad_radius),
         actuators=actuators,
         link_radius_m=radius,
+        pad_radius_m=pad_radius,
         contact=contact,
         stopper_stiffness_nm_per_rad=stopper_stiffness_nm_per_rad,
         stopper_damping_nm_s_per_rad=stopper_damping_nm_s_per_rad,

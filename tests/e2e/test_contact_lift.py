@@ -65,17 +65,6 @@ async def test_contact_lift_takes_the_coin_off_the_table(gripper: GripperFactory
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "the pads hold it at 1.3-4.4 N for 3 N (median 3.5-3.7 N): the coin, 1.75 mm thick, "
-        "is held by its top corners against the pads' round ends (the 3 mm radius of the "
-        "distal capsule), which squeeze it out at 0.1 mm/s through the regularised friction; "
-        "the pad force relaxes as it creeps, and each time motor 1 starts again the drive's "
-        "velocity loop, its integral at the limit after the stall, lunges to 15 mrad/s and "
-        "the worm locks 1-2 N more"
-    ),
-)
 async def test_contact_lift_holds_the_coin_with_the_requested_force(
     gripper: GripperFactory,
 ) -> None:
