@@ -67,8 +67,7 @@ class Tuning:
     back_off_rad: float = math.radians(0.3)  # after the touch: release the impact force
     squeeze_speed_rad_s: float = 0.02  # then close this slowly onto the object
     lift_margin: float = 1.3  # contact-lift closes this much faster than the model asks
-    lift_current_factor: float = 2.5  # the lift's current limit over the pinch's
-    lift_max_travel_m: float = 0.03  # arm lift after which the spring must be back
+    lift_max_travel_m: float = 0.03  # the lift travel contact_lift closes through before it answers
     closed_margin_rad: float = math.radians(0.5)
     open_margin_rad: float = math.radians(1.0)  # open stops short of the end stop
     stall: StallParams = field(default_factory=StallParams)
