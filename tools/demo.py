@@ -45,6 +45,7 @@ class StepReport:
     sim_s: float
     wall_s: float
     note: str
+    detail: str  # the daemon's own words on the result
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -62,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
             for r in reports]
     print_table(("step", "mode", "result", "outcome", "width_mm", "force_N", "true_N",
                  "sim_s", "wall_s", "check"), rows, title="linkgrip demo on the simulated gripper")
+    for r in reports:
+        if r.mode != "-":
+            print(f"{r.step}: {r.detail}")
     print(f"session log: {daemon_log}")
     print(f"truth log:   {truth_log}")
     failed = [r.step for r in reports if not r.ok]
@@ -116,7 +120,8 @@ async def _sequence(daemon: Daemon, node: SimNode) -> list[StepReport]:
             ok, requested, true, note = check(result, node.truth())
             reports.append(StepReport(name, mode, ok and result.ok, result.outcome.value,
                                       _mm(result.status.width_m), requested, true,
-                                      node.now_s - sim0, time.monotonic() - wall0, note))
+                                      node.now_s - sim0, time.monotonic() - wall0, note,
+                                      result.detail))
 
         await step("home", "-", gripper.home, _homed)
         node.restage(load_scene(resolve_scene("box_parallel")))
@@ -126,12 +131,13 @@ async def _sequence(daemon: Daemon, node: SimNode) -> list[StepReport]:
         await step("open", "-", gripper.open, _released)
         node.restage(load_scene(resolve_scene("three_point")))
         await step("grasp the ball", "adaptive",
-                   lambda: gripper.grasp(0.05, 2.0, mode=GraspMode.ADAPTIVE),
-                   _three_point("ball", 2.0))
+                   lambda: gripper.grasp(0.125, 3.0, eps_inner_m=0.05, eps_outer_m=0.05,
+                                         mode=GraspMode.ADAPTIVE),
+                   _distal_force("ball", 3.0))
         await step("open", "-", gripper.open, _released)
         node.restage(load_scene(resolve_scene("coin_table")))
         await step("contact-lift the coin", "contact-lift",
-                   lambda: gripper.contact_lift(0.01, 3.0), _lifted("coin"))
+                   lambda: gripper.contact_lift(0.01, 3.0), _lifted("coin", 3.0))
         await step("open", "-", gripper.open, _released)
     return reports
 
@@ -178,26 +184,45 @@ def _force_check(requested: float, obj: str, *, pad: bool) -> Check:
     return check
 
 
-def _three_point(obj: str, requested: float) -> Check:
-    """Shape-adaptive with the distal adjustment: all three phalanges of each finger touch the
-    object and the springs are twisted. The distal force is reported beside the request; it is
-    not yet held to 15 % (see the closing note: the locked worms keep the turning's force)."""
+def _distal_force(obj: str, requested: float) -> Check:
+    """Shape-adaptive with the distal adjustment: both fingers hold the object with the
+    proximal phalanx and the distal pad, each pad's force within 15 % of the request. On the
+    shipped 125 mm ball the intermediate phalanges end clear of it (README: the adaptive
+    grasp); the result's detail names the forces the controller estimated."""
 
     def check(result: MotionResult, truth: Truth) -> tuple[bool, float | None, float | None, str]:
         links = {c.on for c in truth.contacts if c.against == obj}
-        every = all(f"{side}.{link}" in links for side in ("left", "right")
-                    for link in ("AB", "BCK", "KHI"))
-        twisted = all(t4 > math.pi / 4 + math.radians(2) for t4 in truth.theta4_rad)
-        return every and twisted, requested, _normal_on(truth, obj, ("KHI",)), (
-            "3 phalanges x 2 fingers touch, springs twisted")
+        held = all(f"{side}.{link}" in links for side in ("left", "right")
+                   for link in ("AB", "KHI"))
+        forces = [_force_on(truth, obj, f"{side}.KHI") for side in ("left", "right")]
+        worst = max(forces, key=lambda f: abs(f - requested))
+        ok = held and abs(worst - requested) <= FORCE_TOLERANCE * requested
+        return ok, requested, worst, "proximal + distal on both fingers, within 15 %"
 
     return check
 
 
-def _lifted(obj: str) -> Check:
+def _lifted(obj: str, requested: float) -> Check:
+    """Contact-lift: the object is off the table between the pads, each pad's force within
+    15 % of the request."""
+
     def check(result: MotionResult, truth: Truth) -> tuple[bool, float | None, float | None, str]:
-        held = any(c.against == obj and c.on.endswith("KHI") for c in truth.contacts)
+        pads = [_force_on(truth, obj, f"{side}.KHI") for side in ("left", "right")]
         on_table = any(c.on == obj and c.against == "table" for c in truth.contacts)
-        return held and not on_table, None, _normal_on(truth, obj, ("KHI",)), "off the table, held"
+        worst = max(pads, key=lambda f: abs(f - requested))
+        ok = (min(pads) > 0.0 and not on_table
+              and abs(worst - requested) <= FORCE_TOLERANCE * requested)
+        return ok, requested, worst, "off the table, held by both pads within 15 %"
 
     return check
+
+
+def _force_on(truth: Truth, obj: str, part: str) -> float:
+    """The magnitude of the contact force between `part` and `obj` (N)."""
+    fx = fy = 0.0
+    for c in truth.contacts:
+        if (c.on, c.against) == (part, obj):
+            fx, fy = fx + c.force_n[0], fy + c.force_n[1]
+        elif (c.on, c.against) == (obj, part):  # the same contact seen from the object
+            fx, fy = fx - c.force_n[0], fy - c.force_n[1]
+    return math.hypot(fx, fy)
