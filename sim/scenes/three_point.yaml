@@ -6,7 +6,10 @@
 # finger's frame, theta1 = -2.4 deg, theta4 = 49.0 deg, theta3 = 6.7 deg (inside the end stops)
 # for the distal contact 19.5 mm along KI; for tau_a1 = 800 Nmm and tau_a3 = 50 Nmm,
 # f = 8.7, 4.0, 2.6 N, all pushing. The fingertips stay 46 mm apart: the distal phalanges do
-# not cross.
+# not cross. That statics has links of no thickness: with the plant's 6 mm phalanges and 5 mm
+# pads the pad meets this ball at its end by K (2-5 mm), and the adaptive grasp ends proximal +
+# distal (README, "The adaptive grasp"); a 116 mm ball gives all three contacts
+# (tests/e2e/test_adaptive_distal.py).
 name: three_point
 description: three-point grasp of a fixed 125 mm ball using the distal phalanges (Fig. 10b, 17)
 gripper:
