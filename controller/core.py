@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+from controller.command_plans import plan_for, validate
 from controller.core_types import (
     Action,
     ClientCommand,
@@ -47,25 +48,22 @@ from controller.core_types import (
 )
 from controller.drive import DriveCommand, OperationMode, next_controlword
 from controller.errors import CommandRefused, InvalidParameter
-from controller.force_map import PARALLEL_THETA4_RAD
-from controller.grasps import AdaptiveGrasp, ContactLift, Hold, ParallelGrasp
+from controller.grasps import Hold
+from controller.pad_width import PadWidth
 from controller.plans import (
     Axis,
     AxisTarget,
     Context,
     Decelerate,
-    GraspRequest,
-    Homing,
     Jog,
     Joints,
-    MoveTo,
     Plan,
     Rest,
 )
 from controller.state_machine import Event, State, next_state
 from protocol.cia402 import Command as Cia402Command
 from protocol.cia402 import PowerState
-from sim.model.kinematics import KinematicsError, theta2_from_theta1
+from sim.model.kinematics import KinematicsError
 
 _CSV = OperationMode.CYCLIC_SYNC_VELOCITY
 _QUICK_STOP = Cia402Command.QUICK_STOP.controlword
@@ -106,12 +104,8 @@ class GripperCore:
             (node, t.ratio * t.direction, t.rated_current_a * MAX_OVER_RATED)
             for node, t in zip(setup.node_ids, trs, strict=True)
         )
-        self._width_key: tuple[float, float, float] = (math.nan, math.nan, math.nan)
-        self._width = math.nan
-        geom = setup.params.finger.geometry
-        self._theta2_minus_theta1 = (
-            float(theta2_from_theta1(geom, 0.0, PARALLEL_THETA4_RAD))  # constant when stopped
-        )
+        self.pad_width = PadWidth(setup.params)
+        self._width_at = self.pad_width.at  # bound once: the cycle calls it
 
     # -- the one entry point ---------------------------------------------------------------
 
@@ -168,13 +162,13 @@ class GripperCore:
 
     def _command(self, cmd: ClientCommand, now: float) -> list[Action]:
         try:
-            self._validate(cmd)
+            validate(cmd, self.setup, self.pad_width)
             event = event_of(cmd)
             next_state(self.state, event)  # refuse before anything changes
             if isinstance(
                 cmd, Fingertip | JogCommand | Home | Open | Move | Grasp | ContactLiftCommand
             ):
-                plan = self._plan_for(cmd)
+                plan = plan_for(cmd, self.ctx, self.pad_width, self.joints, self.plan)
             else:
                 plan = None
         except (InvalidParameter, KinematicsError) as exc:
@@ -211,102 +205,6 @@ class GripperCore:
         if isinstance(cmd, Grasp | ContactLiftCommand | Move | Open):
             self.object_state = ObjectState.MOVING
         return actions
-
-    def _validate(self, cmd: ClientCommand) -> None:
-        s = self.setup
-        if isinstance(cmd, Move):
-            _check(cmd.width_m, "width_m", 0.0, self._max_width())
-            _check(cmd.speed_m_s, "speed_m_s", 1e-4, s.max_speed_m_s)
-        elif isinstance(cmd, Open):
-            _check(cmd.speed_m_s, "speed_m_s", 1e-4, s.max_speed_m_s)
-        elif isinstance(cmd, Grasp):
-            _check(cmd.width_m, "width_m", 0.0, self._max_width())
-            _check(cmd.speed_m_s, "speed_m_s", 1e-4, s.max_speed_m_s)
-            _check(cmd.force_n, "force_n", 0.1, s.max_force_n)
-            _check(cmd.eps_inner_m, "eps_inner_m", 0.0, 1.0)
-            _check(cmd.eps_outer_m, "eps_outer_m", 0.0, 1.0)
-        elif isinstance(cmd, ContactLiftCommand):
-            _check(cmd.z_speed_m_s, "z_speed_m_s", 1e-4, s.max_z_speed_m_s)
-            _check(cmd.force_n, "force_n", 0.1, s.max_force_n)
-            _check(cmd.speed_m_s, "speed_m_s", 1e-4, s.max_speed_m_s)
-        elif isinstance(cmd, Fingertip):
-            geom = s.params.finger.geometry
-            for name, value in (("left_rad", cmd.left_rad), ("right_rad", cmd.right_rad)):
-                _check(value, name, geom.theta3_min_rad, geom.theta3_max_rad)
-            _check(cmd.speed_rad_s, "speed_rad_s", 1e-3, 5.0)
-        elif isinstance(cmd, JogCommand):
-            _check(abs(cmd.speed_rad_s), "speed_rad_s", 1e-4, 2.0)
-            if cmd.distance_rad is not None:
-                _check(abs(cmd.distance_rad), "distance_rad", 0.0, math.pi)
-            if cmd.duration_s is not None:
-                _check(cmd.duration_s, "duration_s", 0.0, 60.0)
-            if cmd.distance_rad is None and cmd.duration_s is None:
-                raise InvalidParameter("jog needs distance_rad or duration_s")
-            if cmd.current_limit_a is not None:
-                _check(cmd.current_limit_a, "current_limit_a", 0.001, s.tuning.move_current_limit_a)
-
-    def _max_width(self) -> float:
-        geom = self.setup.params.finger.geometry
-        return self._width_at(geom.theta1_min_rad, -math.pi / 4, -math.pi / 4)
-
-    def _plan_for(self, cmd: ClientCommand) -> Plan:
-        if isinstance(cmd, Home):  # needs no position: it is how the position is found
-            return Homing(self.ctx)
-        j = self._require_joints()
-        tips = (j.angle_rad[1], j.angle_rad[2])
-        geom = self.setup.params.finger.geometry
-        t = self.setup.tuning
-        if isinstance(cmd, Open):  # fully open, the fingertips back to parallel
-            return MoveTo(
-                self.ctx,
-                geom.theta1_min_rad + t.open_margin_rad,
-                self._theta1_rate(cmd.speed_m_s, j),
-                (t.rest_theta3_rad, t.rest_theta3_rad),
-            )
-        if isinstance(cmd, Move):
-            return MoveTo(
-                self.ctx,
-                self._theta1_for_width(cmd.width_m, tips),
-                self._theta1_rate(cmd.speed_m_s, j),
-                tips,
-            )
-        if isinstance(cmd, Grasp):
-            request = GraspRequest(
-                cmd.width_m,
-                self._theta1_rate(cmd.speed_m_s, j),
-                cmd.force_n,
-                cmd.eps_inner_m,
-                cmd.eps_outer_m,
-            )
-            if cmd.mode is GraspMode.ADAPTIVE:
-                return AdaptiveGrasp(self.ctx, request)
-            return ParallelGrasp(self.ctx, request, tips)
-        if isinstance(cmd, ContactLiftCommand):
-            request = GraspRequest(
-                0.0, self._theta1_rate(cmd.speed_m_s, j), cmd.force_n, math.inf, math.inf
-            )
-            return ContactLift(self.ctx, request, cmd.z_speed_m_s, tips)
-        if isinstance(cmd, Fingertip):
-            rest = self.plan if isinstance(self.plan, Rest) else Rest(self.ctx, j.angle_rad)
-            if isinstance(self.plan, Hold):
-                self.plan.tip_goals = (cmd.left_rad, cmd.right_rad)
-                self.plan.tip_push = 0.0
-                return self.plan
-            return rest.with_tips((cmd.left_rad, cmd.right_rad), cmd.speed_rad_s)
-        if isinstance(cmd, JogCommand):
-            limit = cmd.current_limit_a or t.move_current_limit_a
-            rest = self.plan if isinstance(self.plan, Rest) else Rest(self.ctx, j.angle_rad)
-            return Jog(
-                self.ctx,
-                cmd.axis,
-                cmd.speed_rad_s,
-                cmd.distance_rad,
-                cmd.duration_s,
-                limit,
-                j,
-                rest,
-            )
-        raise InvalidParameter(f"no plan for {type(cmd).__name__}")
 
     def _require_joints(self) -> Joints:
         if self.joints is None:
@@ -418,53 +316,6 @@ class GripperCore:
         return Joints(now, angles, speeds, (close.current_a, left.current_a, right.current_a),
                       width)  # fmt: skip
 
-    def _width_at(self, theta1: float, left: float, right: float) -> float:
-        """The pad-to-pad width with theta4 on its stopper: then the finger is one rigid body
-        turning about A (theta2 - theta1 constant), so each pad's x is a closed form; checked
-        against the full kinematics in the tests. This runs every cycle."""
-        if (theta1, left, right) == self._width_key:  # standing still: the same counts
-            return self._width
-        g, p = self.setup.params.finger.geometry, self.setup.params
-        theta2 = theta1 + self._theta2_minus_theta1
-        if not g.theta1_min_rad - 1e-6 <= theta1 <= g.theta1_max_rad + 1e-6:
-            return math.nan
-        reach = g.l_ab_m * math.cos(theta2) + g.l_bk_m * math.cos(theta2 + PARALLEL_THETA4_RAD)
-        pads = 0.0
-        for theta3 in (left, right):
-            distal = theta3 + g.phi_fbg_rad + math.pi / 2  # K -> I (Eq. A21)
-            pads += g.l_ki_m * math.cos(distal) - p.pad_thickness_m * math.sin(distal)
-        self._width_key, self._width = (theta1, left, right), p.palm_spacing_m + 2.0 * reach + pads
-        return self._width
-
-    def _theta1_for_width(self, width_m: float, tips: tuple[float, float]) -> float:
-        """Invert the width (it shrinks as theta1 closes) by bisection over theta1's range."""
-        geom = self.setup.params.finger.geometry
-        lo, hi = geom.theta1_min_rad, geom.theta1_max_rad
-        if width_m >= self._width_at(lo, *tips):
-            return lo
-        if width_m <= self._width_at(hi, *tips):
-            return hi
-        for _ in range(50):
-            mid = 0.5 * (lo + hi)
-            if self._width_at(mid, *tips) > width_m:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
-
-    def _theta1_rate(self, speed_m_s: float, j: Joints) -> float:
-        """theta1 speed that closes the width at `speed_m_s` here (a central difference)."""
-        h = math.radians(0.5)
-        t1 = min(
-            max(j.angle_rad[0], self.setup.params.finger.geometry.theta1_min_rad + h),
-            self.setup.params.finger.geometry.theta1_max_rad - h,
-        )
-        dw = self._width_at(t1 - h, j.angle_rad[1], j.angle_rad[2]) - self._width_at(
-            t1 + h, j.angle_rad[1], j.angle_rad[2]
-        )
-        per_rad = dw / (2 * h) if math.isfinite(dw) and dw > 0 else 0.2
-        return speed_m_s / per_rad
-
     def _drive_commands(
         self, targets: tuple[AxisTarget, AxisTarget, AxisTarget] | None
     ) -> dict[int, DriveCommand]:
@@ -572,15 +423,6 @@ class GripperCore:
 def _tips_at(ctx: Context, j: Joints, cmd: Fingertip) -> bool:
     tol = ctx.tuning.position_tolerance_rad
     return abs(j.angle_rad[1] - cmd.left_rad) <= tol and abs(j.angle_rad[2] - cmd.right_rad) <= tol
-
-
-def _check(value: float, name: str, lo: float, hi: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InvalidParameter(f"{name} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise InvalidParameter(f"{name} must be finite, got {value!r}")
-    if not lo <= value <= hi:
-        raise InvalidParameter(f"{name} = {value:g} is outside [{lo:g}, {hi:g}]")
 
 
 _OBJECT_AFTER = {

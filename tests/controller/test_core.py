@@ -123,13 +123,13 @@ def test_parallel_grasp_holds_with_the_force_current_and_reports_width() -> None
     theta1_object = math.radians(-10)
     bench = Bench(object_theta1=theta1_object)
     bench.bring_up()
-    width = bench.core._width_at(theta1_object, math.radians(-45), math.radians(-45))
+    width = bench.core.pad_width.at(theta1_object, math.radians(-45), math.radians(-45))
     done = bench.wait(bench.command(Grasp, width_m=width, speed_m_s=0.05, force_n=8.0))
     assert done.ok and done.outcome == "grasped", done
     assert bench.core.state is State.HOLDING
     status = bench.core.status(bench.plant.now_s)
     assert status.object_state is ObjectState.CONTACT_CLOSING
-    true_width = bench.core._width_at(*bench.plant.angle)
+    true_width = bench.core.pad_width.at(*bench.plant.angle)
     assert status.width_m == pytest.approx(true_width, abs=1e-4)
     assert status.width_m == pytest.approx(width, abs=1e-3)
     expected = SETUP.force_map.pad_current_a(8.0, theta1_object, math.radians(-45))
@@ -160,7 +160,7 @@ def test_an_empty_grasp_reports_no_object() -> None:
 def test_an_object_pulled_out_while_holding_is_reported_lost() -> None:
     bench = Bench(object_theta1=math.radians(-10))
     bench.bring_up()
-    width = bench.core._width_at(math.radians(-10), math.radians(-45), math.radians(-45))
+    width = bench.core.pad_width.at(math.radians(-10), math.radians(-45), math.radians(-45))
     assert bench.wait(bench.command(Grasp, width_m=width, speed_m_s=0.05, force_n=5.0)).ok
     bench.plant.object_theta1 = None
     for _ in range(3000):
@@ -294,7 +294,7 @@ def test_contact_lift_pinches_then_closes_while_the_springs_unwind() -> None:
 def test_fingertips_turn_while_holding_without_leaving_the_hold() -> None:
     bench = Bench(object_theta1=math.radians(-10))
     bench.bring_up()
-    width = bench.core._width_at(math.radians(-10), math.radians(-45), math.radians(-45))
+    width = bench.core.pad_width.at(math.radians(-10), math.radians(-45), math.radians(-45))
     assert bench.wait(bench.command(Grasp, width_m=width, speed_m_s=0.05, force_n=5.0)).ok
     done = bench.wait(
         bench.command(Fingertip, left_rad=math.radians(-30), right_rad=math.radians(-40))
@@ -322,7 +322,7 @@ def test_after_the_touch_the_grasp_backs_off_and_squeezes_slowly() -> None:
     bench = Bench(object_theta1=math.radians(-10))
     bench.bring_up()
     start = len(bench.actions)
-    width = bench.core._width_at(math.radians(-10), math.radians(-45), math.radians(-45))
+    width = bench.core.pad_width.at(math.radians(-10), math.radians(-45), math.radians(-45))
     done = bench.wait(bench.command(Grasp, width_m=width, speed_m_s=0.08, force_n=5.0))
     assert done.ok
     tr = SETUP.transmissions[Axis.CLOSE]
@@ -349,7 +349,7 @@ def test_the_cycle_s_closed_form_width_is_the_kinematics_width(
     t1, (tl, tr) = math.radians(theta1_deg), (math.radians(d) for d in tips_deg)
     left = finger_pose(GEOM, t1, tl, math.pi / 4)
     right = finger_pose(GEOM, t1, tr, math.pi / 4)
-    assert core._width_at(t1, tl, tr) == pytest.approx(
+    assert core.pad_width.at(t1, tl, tr) == pytest.approx(
         gripper_width(SETUP.params, left, right), abs=1e-12
     )
 
