@@ -6,9 +6,10 @@ contact point. The public entry points of `sim.model.dynamics` each redo the pos
 numpy arrays), which cost most of a step; here the model's scalar kernel runs once per finger
 and per step, and everything else is plain float arithmetic on its result.
 
-The kernel (`_scalar_pose`, `_equations`) is private to `sim.model.dynamics`; `point_jacobian`
-below repeats its generalised-moment mapping for both unit forces at once and is tested against
-the public `contact_jacobian`, so a change there cannot drift unnoticed.
+The kernel (`kernel_pose`, `equations_of_motion`) is the public API of `sim.model.dynamics_kernel`;
+`point_jacobian` below repeats `sim.model.dynamics`' generalised-moment mapping for both unit
+forces at once and is tested against the public `contact_jacobian`, so a change there cannot
+drift unnoticed.
 """
 
 from __future__ import annotations
@@ -17,13 +18,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from sim.model.dynamics import (  # the scalar kernel: see the module docstring
-    Body,
-    FingerDynamics,
-    _equations,
-    _Pose,
-    _scalar_pose,
-)
+from sim.model.dynamics_kernel import KernelPose, equations_of_motion, kernel_pose
+from sim.model.dynamics_params import Body, FingerDynamics
 from sim.model.params import GripperParams
 
 __all__ = ["FingerGeometryCache", "FingerTerms", "finger_terms", "geometry_cache", "point_jacobian"]
@@ -65,7 +61,7 @@ class FingerTerms(NamedTuple):  # built per finger per step: a NamedTuple builds
     d44: float
     rest: Vec3  # -h(q, q')
     segments: tuple[tuple[Vec, Vec], tuple[Vec, Vec], tuple[Vec, Vec]]
-    pose: _Pose[float]  # the kernel's pose, for point_jacobian
+    pose: KernelPose[float]  # the kernel's pose, for point_jacobian
     units: tuple[Vec, Vec, Vec, Vec, Vec]  # (cos, sin) of the kernel's five slot angles
 
 
@@ -86,8 +82,8 @@ def finger_terms(
     model: FingerDynamics, cache: FingerGeometryCache, q: Vec3, qd: Vec3
 ) -> FingerTerms:
     """Everything of one finger a step needs that depends on q and q' only."""
-    p = _scalar_pose(model, q)
-    eq = _equations(model.constants, p, qd[0], qd[1], qd[2])
+    p = kernel_pose(model, q)
+    eq = equations_of_motion(model.constants, p, qd[0], qd[1], qd[2])
     bx, by = cache.l_ab_m * p.c2, cache.l_ab_m * p.s2
     kx, ky = bx + cache.l_bk_m * p.c24, by + cache.l_bk_m * p.s24
     ux = p.c3 * cache.distal_cos - p.s3 * cache.distal_sin
