@@ -45,7 +45,6 @@ from sim.drive.plant_io import DriveCommand, MotorFeedback
 from sim.model.kinematics import Side
 from sim.plant import initial_object_state, load_actuators
 from sim.plant.bodies import ArmSchedule, Fixture, FreeObject, SupplySchedule
-from sim.plant.contact import Box, Capsule
 from sim.plant.coupling import ContactRecord, Party, PartyKind
 from sim.plant.drivetrain import Actuators, DriveTrain
 from sim.plant.gripper import (
@@ -57,6 +56,7 @@ from sim.plant.gripper import (
     plant_params,
     step,
 )
+from sim.plant.shapes import Box, Capsule
 from sim.scene import ArmMove, Scene, SceneObject
 from sim.truth import ContactTruth, ObjectTruth, Truth, TruthWriter, finger_part
 

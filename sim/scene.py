@@ -26,7 +26,7 @@ import yaml
 
 from sim.model.kinematics import KinematicsError, check_joint_limits
 from sim.model.params import GripperParams, ModelError, load_params
-from sim.plant.contact import Box, Capsule, HalfPlane, Shape, circle
+from sim.plant.shapes import Box, Capsule, HalfPlane, Shape, circle
 
 __all__ = [
     "DEFAULT_SCENE",
@@ -82,7 +82,7 @@ class SceneObject:
     friction: float  # Coulomb coefficient against the finger pads and links
 
     def geometry(self, x_m: float, y_m: float, angle_rad: float) -> Shape:
-        """The contact shape (`sim.plant.contact`) with the centre at (x, y), turned by angle."""
+        """The contact shape (`sim.plant.shapes`) with the centre at (x, y), turned by angle."""
         if self.shape is ObjectShape.CYLINDER:
             return circle((x_m, y_m), 0.5 * self.width_m)
         if self.shape is ObjectShape.NAIL:

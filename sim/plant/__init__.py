@@ -28,25 +28,14 @@ from sim.plant.bodies import (  # noqa: E402
     object_shape,
 )
 from sim.plant.contact import (  # noqa: E402
-    Box,
-    Capsule,
-    Contact,
-    ContactPairError,
     ContactParams,
     ContactResponse,
-    HalfPlane,
-    Separation,
-    Shape,
-    bounds,
-    circle,
     contact_force,
     contact_response,
     contacts,
     disc_contacts,
     point_velocity,
     separation,
-    table,
-    thin_plate,
 )
 from sim.plant.coupling import ContactRecord, Party, PartyKind  # noqa: E402
 from sim.plant.drivetrain import (  # noqa: E402
@@ -77,6 +66,19 @@ from sim.plant.motor import (  # noqa: E402
     thermal_derivative,
     voltage_mode_step,
     winding_resistance_ohm,
+)
+from sim.plant.shapes import (  # noqa: E402
+    Box,
+    Capsule,
+    Contact,
+    ContactPairError,
+    HalfPlane,
+    Separation,
+    Shape,
+    bounds,
+    circle,
+    table,
+    thin_plate,
 )
 
 __all__ = [

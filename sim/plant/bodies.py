@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from sim.plant import PlantError
-from sim.plant.contact import Box, Capsule, Shape, Vec
+from sim.plant.shapes import Box, Capsule, Shape, Vec
 
 __all__ = [
     "ArmSchedule",

@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sim.model.dynamics import Body
-from sim.plant.contact import Vec
+from sim.plant.shapes import Vec
 
 __all__ = ["ContactRecord", "Coupling", "Party", "PartyKind", "light_velocities"]
 

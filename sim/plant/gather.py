@@ -16,20 +16,10 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from sim.model.dynamics import Body, FingerDynamics
 from sim.plant.bodies import ObjectState, object_shape
-from sim.plant.contact import (
-    Capsule,
-    Contact,
-    ContactParams,
-    HalfPlane,
-    Shape,
-    Vec,
-    bounds,
-    contacts,
-    disc_contacts,
-    response_terms,
-)
+from sim.plant.contact import ContactParams, contacts, disc_contacts, response_terms
 from sim.plant.coupling import ContactRecord, Coupling, Party, PartyKind
 from sim.plant.finger import CAPSULE_BODIES, FingerTerms, point_jacobian
+from sim.plant.shapes import Capsule, Contact, HalfPlane, Shape, Vec, bounds
 
 if TYPE_CHECKING:
     from sim.plant.gripper import PlantParams

@@ -53,12 +53,7 @@ from sim.plant.chains import (
     motor_current_a,
     next_thermal,
 )
-from sim.plant.contact import (
-    ContactParams,
-    Shape,
-    Vec,
-    bounds,
-)
+from sim.plant.contact import ContactParams
 from sim.plant.coupling import ContactRecord, Party, PartyKind, light_velocities
 from sim.plant.drivetrain import (
     Actuators,
@@ -74,6 +69,7 @@ from sim.plant.gather import ContactGather, FingerFrame, Gathered
 from sim.plant.motor import (
     ThermalState,
 )
+from sim.plant.shapes import Shape, Vec, bounds
 
 __all__ = [
     "DEFAULT_CONTACT",

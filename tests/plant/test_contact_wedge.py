@@ -17,7 +17,6 @@ from sim.drive.plant_io import DriveCommand
 from sim.model.params import load_params
 from sim.plant import load_actuators
 from sim.plant.bodies import Fixture, FreeObject
-from sim.plant.contact import HalfPlane, thin_plate
 from sim.plant.coupling import PartyKind
 from sim.plant.finger import finger_terms, point_jacobian
 from sim.plant.gripper import (
@@ -28,6 +27,7 @@ from sim.plant.gripper import (
     plant_params,
     step,
 )
+from sim.plant.shapes import HalfPlane, thin_plate
 
 ACTUATORS = load_actuators()
 GRIPPER = load_params()

@@ -12,7 +12,6 @@ from sim.model.kinematics import finger_pose, gripper_width
 from sim.model.params import GripperParams, load_params
 from sim.plant import load_actuators
 from sim.plant.bodies import ArmSchedule, BodyError, Fixture, FreeObject, SupplySchedule
-from sim.plant.contact import Box, HalfPlane, circle, thin_plate
 from sim.plant.coupling import PartyKind
 from sim.plant.gripper import (
     GripperState,
@@ -23,6 +22,7 @@ from sim.plant.gripper import (
     plant_params,
     step,
 )
+from sim.plant.shapes import Box, HalfPlane, circle, thin_plate
 
 ACTUATORS = load_actuators()
 GRIPPER = load_params()

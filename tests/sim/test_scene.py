@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.plant.contact import Box, Capsule
+from sim.plant.shapes import Box, Capsule
 from sim.scene import (
     DEFAULT_SCENE,
     ArmMove,

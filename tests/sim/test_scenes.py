@@ -24,7 +24,8 @@ from sim.model import (
     two_point_forces,
     two_point_grasp,
 )
-from sim.plant.contact import Capsule, separation
+from sim.plant.contact import separation
+from sim.plant.shapes import Capsule
 from sim.scene import ObjectShape, Scene, SceneObject, load_scene, resolve_scene, shipped_scenes
 
 NAMES = (
