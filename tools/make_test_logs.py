@@ -76,6 +76,26 @@ async def _home_grasp(client: AsyncClient, node: SimNode) -> bool:
     return bool(grasp["outcome"] == "grasped")
 
 
+async def _adaptive_ball(client: AsyncClient, node: SimNode) -> bool:
+    """Home, then the shape-adaptive grasp of the 125 mm ball with the distal adjustment: every
+    phase of it (proximal contact, stall, back-off, tips turned in, the ending) is in the log."""
+    if (await client.call("home"))["outcome"] != "homed":
+        return False
+    grasp = await client.call("grasp", width_m=0.125, speed_m_s=0.05, force_n=3.0,
+                              eps_inner_m=0.05, eps_outer_m=0.05, mode="adaptive")  # fmt: skip
+    return bool(grasp["outcome"] == "grasped")
+
+
+async def _contact_lift_coin(client: AsyncClient, node: SimNode) -> bool:
+    """Home with nothing around, then (the arm carries the gripper to the table) the
+    contact-lift of the coin: pinch on the table, the lift, the hold."""
+    if (await client.call("home"))["outcome"] != "homed":
+        return False
+    node.restage(load_scene(resolve_scene("coin_table")))
+    lift = await client.call("contact_lift", z_speed_m_s=0.01, force_n=3.0)
+    return bool(lift["outcome"] == "grasped")
+
+
 SESSIONS = (
     Session("jog-stall", "cylinder_adaptive", _jog_stall, "jog into the cylinder until it stalls"),
     Session("fault", "empty", _fault, "a jog, then the simulator stops: heartbeat-lost fault"),
@@ -86,6 +106,11 @@ SESSIONS = (
         "home, parallel grasp of a cylinder",
         {"cycle": {"period_s": 0.005}},
     ),
+    Session("adaptive-ball", "three_point", _adaptive_ball,
+            "home, adaptive grasp of the ball with the distal adjustment",
+            {"cycle": {"period_s": 0.005}}),
+    Session("contact-lift-coin", "empty", _contact_lift_coin,
+            "home, contact-lift of the coin from the table", {"cycle": {"period_s": 0.005}}),
 )
 
 
