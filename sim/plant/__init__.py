@@ -43,13 +43,9 @@ from sim.plant.drivetrain import (  # noqa: E402
     Actuators,
     DriveTrain,
     Gearhead,
-    WormChainSolution,
     WormGear,
     gearhead_output_torque_nm,
     load_actuators,
-    solve_chain,
-    solve_worm_chain,
-    worm_chain_step,
 )
 from sim.plant.integrate import euler_step, rk4_step, semi_implicit_euler_step  # noqa: E402
 from sim.plant.motor import (  # noqa: E402
@@ -79,6 +75,12 @@ from sim.plant.shapes import (  # noqa: E402
     circle,
     table,
     thin_plate,
+)
+from sim.plant.worm_chain import (  # noqa: E402
+    WormChainSolution,
+    solve_chain,
+    solve_worm_chain,
+    worm_chain_step,
 )
 
 __all__ = [
