@@ -47,15 +47,8 @@ from sim.plant import initial_object_state, load_actuators
 from sim.plant.bodies import ArmSchedule, Fixture, FreeObject, SupplySchedule
 from sim.plant.coupling import ContactRecord, Party, PartyKind
 from sim.plant.drivetrain import Actuators, DriveTrain
-from sim.plant.gripper import (
-    GripperState,
-    PlantParams,
-    StepTruth,
-    initial_state,
-    motor_feedback,
-    plant_params,
-    step,
-)
+from sim.plant.gripper import motor_feedback, step
+from sim.plant.gripper_data import GripperState, PlantParams, StepTruth, initial_state, plant_params
 from sim.plant.shapes import Box, Capsule
 from sim.scene import ArmMove, Scene, SceneObject
 from sim.truth import ContactTruth, ObjectTruth, Truth, TruthWriter, finger_part

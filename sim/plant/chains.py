@@ -23,7 +23,7 @@ from sim.plant.motor import (
 from sim.plant.worm_chain import WormChainSolution, solve_chain
 
 if TYPE_CHECKING:
-    from sim.plant.gripper import GripperState, PlantParams
+    from sim.plant.gripper_data import GripperState, PlantParams
 
 __all__ = [
     "FreeFinger",

@@ -22,7 +22,7 @@ from sim.plant.finger import CAPSULE_BODIES, FingerTerms, point_jacobian
 from sim.plant.shapes import Capsule, Contact, HalfPlane, Shape, Vec, bounds
 
 if TYPE_CHECKING:
-    from sim.plant.gripper import PlantParams
+    from sim.plant.gripper_data import PlantParams
 
 __all__ = ["ContactGather", "FingerFrame", "Gathered"]
 

@@ -19,14 +19,8 @@ from sim.plant import load_actuators
 from sim.plant.bodies import Fixture, FreeObject
 from sim.plant.coupling import PartyKind
 from sim.plant.finger import finger_terms, point_jacobian
-from sim.plant.gripper import (
-    GripperState,
-    PlantParams,
-    StepTruth,
-    initial_state,
-    plant_params,
-    step,
-)
+from sim.plant.gripper import step
+from sim.plant.gripper_data import GripperState, PlantParams, StepTruth, initial_state, plant_params
 from sim.plant.shapes import HalfPlane, thin_plate
 
 ACTUATORS = load_actuators()

@@ -14,15 +14,8 @@ from sim.model.kinematics import finger_pose
 from sim.model.params import GripperParams, load_params
 from sim.model.statics import Cylinder, TwoPointGrasp, two_point_forces, two_point_grasp
 from sim.plant import ContactParams, circle, load_actuators
-from sim.plant.gripper import (
-    GripperState,
-    PlantParams,
-    StepTruth,
-    initial_state,
-    motor_feedback,
-    plant_params,
-    step,
-)
+from sim.plant.gripper import motor_feedback, step
+from sim.plant.gripper_data import GripperState, PlantParams, StepTruth, initial_state, plant_params
 
 ACTUATORS = load_actuators()
 DISTAL_IDLE = DriveCommand(True, 0.0, 0.2)

@@ -13,15 +13,8 @@ from sim.model.params import GripperParams, load_params
 from sim.plant import load_actuators
 from sim.plant.bodies import ArmSchedule, BodyError, Fixture, FreeObject, SupplySchedule
 from sim.plant.coupling import PartyKind
-from sim.plant.gripper import (
-    GripperState,
-    PlantParams,
-    StepTruth,
-    initial_state,
-    motor_feedback,
-    plant_params,
-    step,
-)
+from sim.plant.gripper import motor_feedback, step
+from sim.plant.gripper_data import GripperState, PlantParams, StepTruth, initial_state, plant_params
 from sim.plant.shapes import Box, HalfPlane, circle, thin_plate
 
 ACTUATORS = load_actuators()

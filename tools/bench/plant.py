@@ -19,7 +19,8 @@ from sim.drive.plant_io import DriveCommand
 from sim.model.kinematics import finger_pose, gripper_width
 from sim.model.params import load_params
 from sim.plant import FreeObject, circle, load_actuators
-from sim.plant.gripper import GripperState, PlantParams, initial_state, plant_params, step
+from sim.plant.gripper import step
+from sim.plant.gripper_data import GripperState, PlantParams, initial_state, plant_params
 from tools.bench import Result, median_time_s
 
 SYNC_PERIOD_S = 1e-3
