@@ -27,7 +27,7 @@ from types import TracebackType
 
 from controller.bus import BusError, BusEvent, CanBus
 from controller.config import CycleConfig, HeartbeatConfig, Pacing
-from controller.drive import DriveCommand, DriveFeedback, DriveHandle, NodeEvent
+from controller.drive import DriveCommand, DriveFeedback, DriveHandle, DriveIdentity, NodeEvent
 from controller.errors import DriveError
 from controller.wall_timer import WallTimer
 from controller.watchdogs import Fault, FaultKind, Watchdogs
@@ -177,7 +177,11 @@ class Cycle:
         """Configure and enable every drive at once (DriveHandle.start_up)."""
         async with asyncio.TaskGroup() as group:
             for handle in self.drives.values():
-                group.create_task(handle.start_up(self.heartbeat, host_node_id=self.host_node_id))
+                group.create_task(self._start_up(handle))
+
+    async def _start_up(self, handle: DriveHandle) -> DriveIdentity:
+        return await handle.start_up(self.heartbeat, host_node_id=self.host_node_id,
+                                     cycle_period_s=self.config.period_s)
 
     def start(self) -> None:
         """Start producing SYNC (in the cycle's task group)."""
@@ -195,7 +199,7 @@ class Cycle:
     async def reconfigure(self, node_id: int) -> None:
         """Start a rebooted drive up again while the cycle runs; it rejoins the cycle when done
         (quick-stopped, like every drive, while a fault is latched)."""
-        await self.drives[node_id].start_up(self.heartbeat, host_node_id=self.host_node_id)
+        await self._start_up(self.drives[node_id])
         self._watchdogs.forget(node_id)
 
     def clear_fault(self) -> None:

@@ -106,6 +106,7 @@ RATED_CURRENT = 0x6075
 DEVICE_TYPE = 0x1000
 DEVICE_NAME = 0x1008
 IDENTITY = 0x1018
+CYCLE_PERIOD = 0x1006  # CiA 301 communication cycle period, us
 CONSUMER_HEARTBEAT = 0x1016
 PRODUCER_HEARTBEAT = 0x1017
 
@@ -228,9 +229,17 @@ class DriveHandle:
     # -- start-up ---------------------------------------------------------------------------
 
     async def start_up(
-        self, heartbeat: HeartbeatConfig, *, host_node_id: int, boot_timeout_s: float = 2.0
+        self,
+        heartbeat: HeartbeatConfig,
+        *,
+        host_node_id: int,
+        cycle_period_s: float | None = None,
+        boot_timeout_s: float = 2.0,
     ) -> DriveIdentity:
-        """Reset communication, configure the PDOs and heartbeats, start, enable (CiA 301/402).
+        """Reset communication, configure the PDOs, the SYNC period and the heartbeats, start,
+        enable (CiA 301/402). The host's SYNC period goes to 0x1006 where the drive's profile
+        lists it: drives time their synchronous loops, interpolation and SYNC-loss monitoring
+        by it (the simulator steps its plant by it).
 
         The drive is usable (`configured`) only when this returns; a boot-up message later means
         it lost all of this and must go through `start_up` again before it is commanded.
@@ -246,6 +255,8 @@ class DriveHandle:
         self._pdo.rated_current_a = await self.read_int(RATED_CURRENT) / 1000.0
         for write in pdo_configuration(self.layout, self.profile, self.node_id):
             await self.sdo.download(write.index, write.subindex, write.data)
+        if cycle_period_s is not None and (CYCLE_PERIOD, 0) in self.profile:
+            await self.write(CYCLE_PERIOD, 0, round(cycle_period_s * 1e6))
         await self.write(PRODUCER_HEARTBEAT, 0, round(heartbeat.drive_producer_period_s * 1e3))
         consumer = host_node_id << 16 | round(heartbeat.host_timeout_s * 1000.0)
         await self.write(CONSUMER_HEARTBEAT, 1, consumer)

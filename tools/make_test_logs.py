@@ -133,9 +133,8 @@ async def record_session(
     truth = work / "truth.mcap"
     sim_bus = can.Bus(interface="virtual", channel=channel)
     try:
-        # The daemon leaves the drives' cycle period 0x1006 alone: the simulator is told it.
-        node = SimNode(load_scene(resolve_scene(session.scene)), sim_bus, truth_path=str(truth),
-                       cycle_s=config.cycle.period_s)  # fmt: skip
+        # the simulator steps by the SYNC period the daemon writes to 0x1006 at start-up
+        node = SimNode(load_scene(resolve_scene(session.scene)), sim_bus, truth_path=str(truth))
         daemon = Daemon(config, socket_path=work / "daemon.sock", log_dir=work)
         stop = asyncio.Event()
         async with asyncio.TaskGroup() as group:

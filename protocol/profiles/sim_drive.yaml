@@ -21,6 +21,12 @@ objects:
     type: VISIBLE_STRING
     access: const
     default: "linkgrip simulated drive"
+  0x1006:  # CiA 301: communication cycle period, us (0 = not set; the host sets its SYNC period)
+    name: communication cycle period
+    type: UNSIGNED32
+    access: rw
+    default: 0
+    unit: us
   0x1016:  # CiA 301: consumer heartbeat time; bits 16-23 node id, bits 0-15 time in ms
     name: consumer heartbeat time
     subindices:

@@ -269,6 +269,20 @@ async def test_start_up_configures_and_enables_an_emulated_drive(make_bus: MakeB
         handle.detach()
 
 
+async def test_start_up_gives_the_drive_the_hosts_sync_period(make_bus: MakeBus) -> None:
+    """0x1006 where the profile lists it: the drive then times its synchronous loops by the
+    host's SYNC (the emulator steps its motor, and the simulator its plant, by it)."""
+    async with (
+        make_bus() as host,
+        make_bus() as sim_bus,
+        SimulatedDrives(sim_bus, gripper_drives((4,))) as sim,
+    ):
+        handle = DriveHandle(host, 4, PROFILE)
+        await handle.start_up(HEARTBEAT, host_node_id=HOST, cycle_period_s=0.005)
+        assert sim.emulators[4].store.get_int(0x1006) == 5000
+        handle.detach()
+
+
 async def test_tpdos_of_one_sync_become_typed_feedback(make_bus: MakeBus) -> None:
     drives = gripper_drives((4,))
     drives[0][1].position_rad = 1.0  # where the shaft stands when the drive powers on
