@@ -6,26 +6,24 @@
 
 NMT as CiA 301 section 7.3.2 has it: power-on and both resets end in a boot-up message and
 pre-operational; PDOs only in operational; SDO and EMCY not in stopped. The CiA 402 power state
-machine is `protocol.cia402`'s table. Faults (CiA 402 "fault reaction"): an EMCY, 0x603F and
-0x1001 set, the fault reaction (quick-stop ramp, or the bridge off at once for over-current and
-under-voltage), then Fault; a fault reset (controlword bit 7 rising) is refused while its cause
-lasts, and answered by an EMCY 0x0000 when it is taken.
+machine is `protocol.cia402`'s table, applied by `sim.drive.power_machine` (a mixin of the
+emulator). Faults (CiA 402 "fault reaction"): an EMCY, 0x603F and 0x1001 set, the fault
+reaction (quick-stop ramp, or the bridge off at once for over-current and under-voltage), then
+Fault; a fault reset (controlword bit 7 rising) is refused while its cause lasts, and answered
+by an EMCY 0x0000 when it is taken.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 
 from protocol.cia402 import (
     DriveEvent,
     PowerState,
-    Transition,
-    drive_transition,
     transition,
 )
 from protocol.dispatch import decode
-from protocol.emcy import Emcy, EmcyCode, ErrorRegister, register_for
+from protocol.emcy import EmcyCode, register_for
 from protocol.errors import DecodeError, EncodeError, PdoLengthError
 from protocol.frame import Frame
 from protocol.nmt import Heartbeat, NmtCommand, NmtMessage, NmtState
@@ -34,10 +32,9 @@ from protocol.sdo_server import SdoServer, ServerState
 from protocol.store import ObjectStore
 from sim.drive import firmware
 from sim.drive.config import DriveConfig
-from sim.drive.firmware import Activity, MotionStatus
+from sim.drive.firmware import MotionStatus
 from sim.drive.heartbeat import HeartbeatConsumer
 from sim.drive.objects import (
-    ENABLED_STATES,
     DriveStore,
     Publisher,
     TargetCache,
@@ -46,22 +43,14 @@ from sim.drive.objects import (
 )
 from sim.drive.pdos import PDO_PARAMETER_RANGE, PdoTables, Rpdo
 from sim.drive.plant_io import DriveCommand, MotorFeedback, MotorPort
-from sim.drive.protection import IMMEDIATE, Overload, fault_for, persists
+from sim.drive.power_machine import EMCY_STATES, PowerMachine
+from sim.drive.protection import Overload, fault_for
 
-_EMCY_STATES = (NmtState.PRE_OPERATIONAL, NmtState.OPERATIONAL)
-_STOPPING = (PowerState.FAULT_REACTION_ACTIVE, PowerState.QUICK_STOP_ACTIVE)
-
-
-@functools.lru_cache(maxsize=4096)
-def _transition(state: PowerState, word: int, previous: int, option: int) -> Transition | None:
-    """`drive_transition`, a pure function of these, remembered: a host writes the same
-    controlword in its RPDO every cycle."""
-    return drive_transition(state, word, previous, quick_stop_option=option)
 _SDO_TIMEOUT_S = 1.0  # a segmented transfer silent this long is aborted
 _MAX_FREE_RUN_CYCLES = 100  # per tick: a late tick catches up over several
 
 
-class DriveEmulator:
+class DriveEmulator(PowerMachine):
     """A CiA 402 drive on node `config.node_id`, driving `motor` (see the module docstring)."""
 
     def __init__(self, config: DriveConfig, motor: MotorPort) -> None:
@@ -179,7 +168,7 @@ class DriveEmulator:
         if self._sdo.state is ServerState.IDLE or now - self._sdo_active_s < _SDO_TIMEOUT_S:
             return []
         abort = self._sdo.timeout()
-        return [abort] if abort is not None and self._nmt in _EMCY_STATES else []
+        return [abort] if abort is not None and self._nmt in EMCY_STATES else []
 
     def _free_run(self, now: float) -> list[Frame]:
         """With no SYNC for `sync_loss_s`, the plant lives on: cycles catch up with `now`.
@@ -344,76 +333,6 @@ class DriveEmulator:
             out += self._apply_controlword(command, self._controlword, now)
         return out
 
-    # -- CiA 402 power state machine -----------------------------------------------------------
-
-    def _new_controlword(self, now: float) -> list[Frame]:
-        return self._apply_controlword(self._store.get_int(0x6040), self._controlword, now)
-
-    def _apply_controlword(self, word: int, previous: int, now: float) -> list[Frame]:
-        self._controlword = word
-        option = self._store.get_int(0x605A) if self._has_quick_stop_option else 2
-        row = _transition(self._state, word, previous, option)
-        if row is None:
-            return []
-        if row.target is PowerState.SWITCH_ON_DISABLED and self._state is PowerState.FAULT:
-            if persists(self._config.protection, self._fault, self._feedback):
-                return []
-            return self._enter(row) + self._fault_cleared()
-        return self._enter(row)
-
-    def _enter(self, row: Transition) -> list[Frame]:
-        was_enabled = self._state in ENABLED_STATES
-        self._state = row.target
-        if self._state in ENABLED_STATES and not was_enabled:
-            self._motion = firmware.idle(self._feedback)
-        self._publish(self._feedback)
-        return []
-
-    def _raise_fault(self, code: EmcyCode, now: float) -> list[Frame]:
-        if self._state in (PowerState.FAULT_REACTION_ACTIVE, PowerState.FAULT):
-            return []
-        self._fault = code
-        self._store.set(0x603F, 0, int(code))
-        register = register_for(code)
-        self._store.set(0x1001, 0, int(register))
-        self._enter(transition(self._state, DriveEvent.FAULT))
-        return self._emcy(code, register)
-
-    def _fault_cleared(self) -> list[Frame]:
-        self._fault = None
-        self._store.set(0x603F, 0, 0)
-        self._store.set(0x1001, 0, 0)
-        return self._emcy(EmcyCode.NO_ERROR, ErrorRegister(0))
-
-    def _emcy(self, code: int, register: ErrorRegister) -> list[Frame]:
-        if self._nmt not in _EMCY_STATES:
-            return []
-        return [Emcy(self.node_id, code, register).encode()]
-
-    def _activity(self) -> Activity:
-        if self._state is PowerState.OPERATION_ENABLED:
-            return Activity.RUNNING
-        if self._state is PowerState.QUICK_STOP_ACTIVE:
-            option = self._store.get_int(0x605A) if (0x605A, 0) in self._store.od else 2
-            return Activity.DISABLED if option == 0 else Activity.QUICK_STOP
-        if self._state is PowerState.FAULT_REACTION_ACTIVE and self._fault not in IMMEDIATE:
-            return Activity.QUICK_STOP
-        return Activity.DISABLED
-
-    def _stop_events(self, status: MotionStatus) -> None:
-        """The drive events that end a quick stop (12, option 0..4) or a fault reaction (14)."""
-        if self._state not in _STOPPING:
-            return  # nothing to end (the common case, checked first: this runs every period)
-        stopped = status.at_standstill or self._activity() is Activity.DISABLED
-        if not stopped:
-            return
-        if self._state is PowerState.FAULT_REACTION_ACTIVE:
-            self._enter(transition(self._state, DriveEvent.FAULT_REACTION_DONE))
-        elif self._state is PowerState.QUICK_STOP_ACTIVE:
-            option = self._store.get_int(0x605A) if (0x605A, 0) in self._store.od else 2
-            if option <= 4:
-                self._enter(transition(self._state, DriveEvent.QUICK_STOP_DONE))
-
     # -- motion --------------------------------------------------------------------------------
 
     def _cycle_period_s(self) -> float:
@@ -448,12 +367,3 @@ class DriveEmulator:
         if code is None and self._status.following_error:
             code = EmcyCode.FOLLOWING_ERROR
         return [] if code is None else self._raise_fault(code, now)
-
-    def _publish(self, fb: MotorFeedback) -> None:
-        """The actual values and the statusword, as the host will read them."""
-        s = self._store
-        requested = s.get_int(0x6060)
-        if requested != s.get_int(0x6061) and supported_mode(s, requested):
-            s.set(0x6061, 0, requested)
-            self._motion = firmware.idle(fb)  # a new mode starts from the actual values
-        self._publisher.publish(fb, self._state, self._status, self._command)
