@@ -50,7 +50,7 @@ from sim.plant.drivetrain import Actuators, DriveTrain
 from sim.plant.gripper import motor_feedback, step
 from sim.plant.gripper_data import GripperState, PlantParams, StepTruth, initial_state, plant_params
 from sim.plant.shapes import Box, Capsule
-from sim.scene import ArmMove, Scene, SceneObject
+from sim.scene_types import ArmMove, Scene, SceneObject
 from sim.truth import ContactTruth, ObjectTruth, Truth, TruthWriter, finger_part
 
 __all__ = ["CLOSE_NODE", "LEFT_NODE", "RIGHT_NODE", "Clock", "NodeError", "SimNode"]

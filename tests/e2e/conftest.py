@@ -37,7 +37,8 @@ from controller.daemon import Daemon
 from controller.gripper_client import AsyncGripper, Status
 from controller.state_machine import State
 from sim.node import SimNode
-from sim.scene import ArmMove, ArmStep, Scene, load_scene, resolve_scene
+from sim.scene import load_scene, resolve_scene
+from sim.scene_types import ArmMove, ArmStep, Scene
 from sim.truth import Truth
 
 LINKGRIP = shutil.which("linkgrip", path=str(Path(sys.executable).parent)) or "linkgrip"

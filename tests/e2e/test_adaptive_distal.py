@@ -9,7 +9,8 @@ import pytest
 
 from controller.gripper_client import GraspMode
 from sim.model.kinematics import Side
-from sim.scene import Scene, load_scene, resolve_scene
+from sim.scene import load_scene, resolve_scene
+from sim.scene_types import Scene
 from sim.truth import finger_part
 from tests.e2e.conftest import GripperFactory
 from tests.e2e.forces import FORCE_TOLERANCE, PHALANGES, force_between_n, touched_phalanges

@@ -15,7 +15,8 @@ import pytest
 from controller.gripper_client import GraspMode, ObjectState, Outcome
 from controller.state_machine import State
 from sim.model.kinematics import Side
-from sim.scene import ArmMove, ArmStep, Scene, load_scene, resolve_scene
+from sim.scene import load_scene, resolve_scene
+from sim.scene_types import ArmMove, ArmStep, Scene
 from tests.e2e.conftest import GripperFactory, scene_after_homing
 from tests.e2e.forces import (
     FORCE_TOLERANCE,

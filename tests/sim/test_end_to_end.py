@@ -22,7 +22,8 @@ from protocol import EmcyCode, NmtCommand, PowerState, Statusword
 from sim.model import Cylinder, Side, TwoPointGrasp, finger_pose, two_point_forces, two_point_grasp
 from sim.plant import load_actuators
 from sim.plant.gripper_data import plant_params
-from sim.scene import Scene, load_scene, resolve_scene
+from sim.scene import load_scene, resolve_scene
+from sim.scene_types import Scene
 from sim.truth import Truth, finger_part
 from tests.sim.client import NODES, ScriptedClient
 from tests.sim.conftest import open_peer

@@ -8,14 +8,8 @@ from pathlib import Path
 import pytest
 
 from sim.plant.shapes import Box, Capsule
-from sim.scene import (
-    DEFAULT_SCENE,
-    ArmMove,
-    ObjectShape,
-    SceneError,
-    load_scene,
-    resolve_scene,
-)
+from sim.scene import DEFAULT_SCENE, SceneError, load_scene, resolve_scene
+from sim.scene_types import ArmMove, ObjectShape
 
 FULL = """
 name: demo

@@ -26,7 +26,8 @@ from sim.model import (
 )
 from sim.plant.contact import separation
 from sim.plant.shapes import Capsule
-from sim.scene import ObjectShape, Scene, SceneObject, load_scene, resolve_scene, shipped_scenes
+from sim.scene import load_scene, resolve_scene, shipped_scenes
+from sim.scene_types import ObjectShape, Scene, SceneObject
 
 NAMES = (
     "empty",
