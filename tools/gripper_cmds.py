@@ -1,5 +1,6 @@
 """Drive the gripper through its daemon: status, home, open, move, grasp, fingertip,
-contact-lift, jog, stop, estop, reset (issue 5 section 4).
+contact-lift, jog, stop, estop, reset (issue 5 section 4). What `status` prints is in
+tools/gripper_status.py.
 
 One module serves all of these `linkgrip` commands; `add_arguments` picks the command by the
 parser's prog ("linkgrip grasp"), the only thing tools/cli.py tells a module. Flags are in the
@@ -16,7 +17,6 @@ fault or estop afterwards (`status` too); 4 no daemon on the socket, or no answe
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Callable
@@ -43,7 +43,6 @@ from controller.gripper_client import (
     MotionResult,
     Motor,
     Outcome,
-    Status,
     make_contact_lift,
     make_fingertip,
     make_grasp,
@@ -59,11 +58,9 @@ from tools.common import (
     EXIT_USAGE,
     add_json_flag,
     print_json,
-    print_table,
 )
+from tools.gripper_status import DEG, MM, run_status
 
-MM = 1e-3  # mm -> m, and mm/s -> m/s
-DEG = math.pi / 180.0  # degrees -> rad, and deg/s -> rad/s
 EXIT_INTERRUPTED = 130  # the shell's 128 + SIGINT
 QUICK_CALL_TIMEOUT_S = 5.0  # status, stop, estop, reset answer at once; motions may take long
 _FAULT_OUTCOMES = (Outcome.FAULT, Outcome.ESTOP, Outcome.REFUSED)
@@ -288,7 +285,7 @@ def run(args: argparse.Namespace) -> int:
     socket = args.socket if args.socket is not None else default_socket_path()
     try:
         if name == "status":
-            return _run_status(Gripper(socket, timeout_s=QUICK_CALL_TIMEOUT_S), args)
+            return run_status(Gripper(socket, timeout_s=QUICK_CALL_TIMEOUT_S), args)
         command = _COMMANDS[name]
         return _run_command(Gripper(socket, timeout_s=command.timeout_s), command, args)
     except (RemoteInvalid, InvalidParameter) as exc:
@@ -340,84 +337,3 @@ def _describe(result: Result) -> str:
     line = outcome + (f": {detail}" if detail else "")
     width = result.status.width_m
     return line if width is None else f"{line} (width {width / MM:.1f} mm)"
-
-
-def _run_status(gripper: Gripper, args: argparse.Namespace) -> int:
-    with gripper:
-        if args.watch:
-            return _watch(gripper, args.json)
-        status = gripper.status()
-    if args.json:
-        print_json(status.raw)
-    else:
-        _print_status(status)
-    return EXIT_FAULT if status.stopped_by_fault else EXIT_OK
-
-
-def _watch(gripper: Gripper, as_json: bool) -> int:
-    try:
-        for status in gripper.statuses():
-            line = json.dumps(status.raw) if as_json else _watch_line(status)
-            print(line, flush=True)
-    except KeyboardInterrupt:
-        return EXIT_OK
-    raise DaemonUnreachable("the daemon ended the status subscription")
-
-
-def _mm(value_m: float | None) -> str:
-    return "-" if value_m is None or math.isnan(value_m) else f"{value_m / MM:.1f} mm"
-
-
-def _deg(values_rad: tuple[float, ...] | None) -> str:
-    if values_rad is None:
-        return "-"
-    return " / ".join(f"{v / DEG:.1f}" for v in values_rad) + " deg"
-
-
-def _amps(values_a: tuple[float, ...]) -> str:
-    return " / ".join(f"{v:.2f}" for v in values_a) + " A"
-
-
-def _fault_text(status: Status) -> str:
-    f = status.fault
-    return "none" if f is None else f"{f.code} from {f.source}: {f.text} (at {f.time_s:.3f} s)"
-
-
-def _watch_line(s: Status) -> str:
-    return (
-        f"{s.time_s:9.3f} s  {s.state.value:<12} width {_mm(s.width_m):>9}  tips"
-        f" {_deg(s.fingertip_rad)}  current {_amps(s.current_a)}  object"
-        f" {s.object_state.value}  fault {'-' if s.fault is None else s.fault.code}"
-    )
-
-
-def _print_status(s: Status) -> None:
-    phase = f" ({s.phase})" if s.phase else ""
-    print(f"state:        {s.state.value}{phase}, {'homed' if s.homed else 'not homed'}")
-    print(f"object:       {s.object_state.value}")
-    theta1 = None if s.theta1_rad is None else (s.theta1_rad,)
-    print(f"width:        {_mm(s.width_m)}   theta1 {_deg(theta1)}")
-    print(f"fingertips:   {_deg(s.fingertip_rad)} (left / right)")
-    print(f"current:      {_amps(s.current_a)} (close / left / right)")
-    print(f"limit:        {_amps(s.current_limit_a)}")
-    print("temperature:  " + " / ".join(f"{t:.1f}" for t in s.temperature_c) + " C")
-    print(f"fault:        {_fault_text(s)}")
-    print(f"last outcome: {s.last_outcome or '-'}")
-    print(f"cycle:        {s.cycle_rate_hz:.1f} Hz   log {s.log_file or '-'}")
-    rows = [
-        (
-            d.role.value,
-            d.node_id,
-            "-" if d.nmt_state is None else d.nmt_state.name.lower().replace("_", "-"),
-            "-" if d.cia402_state is None else d.cia402_state.name.replace("_", " ").title(),
-            "-" if d.mode is None else d.mode,
-            "-" if d.position_counts is None else d.position_counts,
-            "-" if d.velocity_rad_s is None else d.velocity_rad_s / DEG,
-            "-" if d.current_a is None else d.current_a,
-            "-" if d.current_limit_a is None else d.current_limit_a,
-        )
-        for d in s.drives
-    ]
-    headers = ("drive", "node", "nmt", "cia402", "mode", "counts", "deg/s", "A", "limit A")
-    print()
-    print_table(headers, rows)
