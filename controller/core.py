@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 from controller.command_plans import plan_for, validate
+from controller.core_drives import ESTOP_OR_FAULT, DriveSide
 from controller.core_types import (
     Action,
     ClientCommand,
@@ -46,7 +47,6 @@ from controller.core_types import (
     Transitioned,
     event_of,
 )
-from controller.drive import DriveCommand, OperationMode, next_controlword
 from controller.errors import CommandRefused, InvalidParameter
 from controller.grasps import Hold
 from controller.pad_width import PadWidth
@@ -61,20 +61,14 @@ from controller.plans import (
     Rest,
 )
 from controller.state_machine import Event, State, next_state
-from protocol.cia402 import Command as Cia402Command
 from protocol.cia402 import PowerState
 from sim.model.kinematics import KinematicsError
 
-_CSV = OperationMode.CYCLIC_SYNC_VELOCITY
-_QUICK_STOP = Cia402Command.QUICK_STOP.controlword
-_ENABLE_OPERATION = Cia402Command.ENABLE_OPERATION.controlword
-HEAT_PERIOD_S = 0.02  # the temperature estimate's step
 MAX_OVER_RATED = 2.0  # current limits are clipped here: the drives' I2t trips not far above
-_ESTOP_OR_FAULT = (State.FAULT, State.ESTOP)
-_NOT_MOVING = (*_ESTOP_OR_FAULT, State.DISCONNECTED, State.CONFIGURING)
+_NOT_MOVING = (*ESTOP_OR_FAULT, State.DISCONNECTED, State.CONFIGURING)
 
 
-class GripperCore:
+class GripperCore(DriveSide):
     """The gripper's decisions. One instance per daemon session; deterministic in its inputs."""
 
     def __init__(self, setup: CoreSetup) -> None:
@@ -295,87 +289,6 @@ class GripperCore:
         j = self._require_joints()
         angles = (j.angle_rad[0] - shift[0], j.angle_rad[1] - shift[1], j.angle_rad[2] - shift[2])
         self.joints = Joints(now, angles, j.speed_rad_s, j.current_a, self._width_at(*angles))
-
-    # -- feedback and commands in drive units ------------------------------------------------
-
-    def _joints(self, tick: Tick, now: float) -> Joints | None:
-        """Encoder counts, motor speeds and currents to joint space (this runs every cycle)."""
-        feedback = tick.feedback
-        close, left, right = (feedback.get(n) for n in self.setup.node_ids)
-        if close is None or left is None or right is None:
-            return None
-        (c0, c1, c2), (v0, v1, v2), (o0, o1, o2) = (
-            self._per_count,
-            self._per_speed,
-            (self.offsets_rad),
-        )
-        angles = (close.position_counts * c0 - o0, left.position_counts * c1 - o1,
-                  right.position_counts * c2 - o2)  # fmt: skip
-        speeds = (close.velocity_rad_s * v0, left.velocity_rad_s * v1, right.velocity_rad_s * v2)
-        width = self._width_at(*angles) if self.homed else math.nan
-        return Joints(now, angles, speeds, (close.current_a, left.current_a, right.current_a),
-                      width)  # fmt: skip
-
-    def _drive_commands(
-        self, targets: tuple[AxisTarget, AxisTarget, AxisTarget] | None
-    ) -> dict[int, DriveCommand]:
-        quick_stop = self.state in _ESTOP_OR_FAULT
-        if targets is None:
-            idle = AxisTarget(0.0, self.setup.tuning.idle_current_limit_a)
-            targets = (idle, idle, idle)
-        commands = {}
-        for target, (node, to_motor, ceiling) in zip(targets, self._outputs, strict=True):
-            limit = target.current_limit_a
-            commands[node] = DriveCommand(  # positionally: this runs three times a cycle
-                self._controlword(node, quick_stop),
-                _CSV,
-                0,
-                0.0 if quick_stop else target.speed_rad_s * to_motor,
-                0,
-                limit if limit < ceiling else ceiling,
-            )
-        self.limits = (
-            targets[0].current_limit_a,
-            targets[1].current_limit_a,
-            targets[2].current_limit_a,
-        )
-        return commands
-
-    def _controlword(self, node: int, quick_stop: bool) -> int:
-        """Quick stop in fault and estop; otherwise the next step toward Operation Enabled, so a
-        drive that fell out of it (after a reset, a quick stop) is brought back by the cycle."""
-        if quick_stop:
-            return _QUICK_STOP
-        state = self.drive_states.get(node)
-        if state is PowerState.OPERATION_ENABLED:  # nearly every cycle: no planning needed
-            return _ENABLE_OPERATION
-        word = next_controlword(state, PowerState.OPERATION_ENABLED)
-        return _ENABLE_OPERATION if word is None else word
-
-    def all_enabled(self) -> bool:
-        """Every drive reported Operation Enabled in its last feedback."""
-        return all(
-            self.drive_states.get(n) is PowerState.OPERATION_ENABLED for n in self.setup.node_ids
-        )
-
-    def _heat(self, j: Joints, now: float) -> None:
-        """The winding temperature estimate, stepped every HEAT_PERIOD_S with the mean I^2 of
-        the cycles since (the winding's time constant is seconds: per-cycle steps waste time)."""
-        if self._last_tick_s is None:
-            return
-        dt = now - self._last_tick_s
-        self._heat_dt += dt
-        for k, current in enumerate(j.current_a):
-            self._heat_i2[k] += current * current * dt
-        if self._heat_dt < HEAT_PERIOD_S:
-            return
-        span = self._heat_dt
-        self.temperature_c = [
-            model.step(t, math.sqrt(i2 / span), span)
-            for model, t, i2 in zip(self.setup.thermal, self.temperature_c, self._heat_i2,
-                                    strict=True)
-        ]  # fmt: skip
-        self._heat_dt, self._heat_i2 = 0.0, [0.0, 0.0, 0.0]
 
     # -- helpers -----------------------------------------------------------------------------
 
