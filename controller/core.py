@@ -5,7 +5,10 @@ drives' commands for this cycle (`Setpoints`), command completions (`Finished`) 
 (`Transitioned`). Time is an argument, nothing here reads a clock, sends a frame or sleeps, so a
 logged session re-runs through it offline with the same decisions. The state machine's rules are
 in `controller/state_machine.py`; the motions in `controller/plans.py` and `controller/grasps/`; the
-inputs, outputs and status types in `controller/core_types.py` (re-exported here).
+inputs, outputs and status types in `controller/core_types.py` (re-exported here). What a client
+command becomes (its checks, its plan) is in `controller/command_plans.py`, the pad width and its
+inverse in `controller/pad_width.py`, the side facing the drives (drive units, controlwords, the
+winding temperatures) in `controller/core_drives.py`, a mixin of `GripperCore`.
 
 Units at this boundary are the user's SI: metres, m/s, newtons, radians. The width is between the
 fingertip pads with theta4 on its stopper (the parallel mode): in a shape-adaptive grasp the
