@@ -25,6 +25,7 @@ from controller.config import CycleConfig, HeartbeatConfig, Pacing
 from controller.cycle import Cycle
 from controller.drive import DriveCommand as HostCommand
 from controller.drive import DriveHandle
+from controller.wall_timer import WallTimer
 from protocol import SYNC_COB_ID, Frame
 from sim.drive.config import DriveConfig
 from sim.unixcan import running_hub
@@ -257,7 +258,54 @@ def run() -> list[Result]:
             results += _results(rate_hz, plain, recording, emulated)
         realtime = _one(channel, hub.pid, RATES_HZ[0], None, echo=True, realtime=True)
         results += _realtime_results(RATES_HZ[0], realtime)
-    return results
+    return results + _platform_results(RATES_HZ[0])
+
+
+PLATFORM_S = 5.0
+
+
+async def _bare_timer(period_s: float, seconds: float) -> tuple[float, float]:
+    """(rate, longest lateness) of a loop that does nothing but wait on the cycle's timer,
+    paced and skipping missed slots as the cycle is: what the machine allows any cycle."""
+    loop = asyncio.get_running_loop()
+    async with WallTimer() as timer:
+        start = deadline = loop.time()
+        cycles, worst = 0, 0.0
+        while loop.time() - start < seconds:
+            worst = max(worst, loop.time() - deadline)
+            cycles += 1
+            deadline += period_s
+            now = loop.time()
+            if now > deadline + period_s:
+                deadline += int((now - deadline) / period_s) * period_s
+            await timer.wait_until(deadline)
+        return cycles / (loop.time() - start), worst
+
+
+def _busy_gaps(seconds: float, gap_s: float = 0.005) -> tuple[float, float]:
+    """(share of wall time, longest) in gaps of more than gap_s that a busy loop sees: time
+    the process was not running although it never slept (the virtual machine's stalls)."""
+    start = last = time.monotonic()
+    lost, worst = 0.0, 0.0
+    while last - start < seconds:
+        now = time.monotonic()
+        if now - last > gap_s:
+            lost, worst = lost + (now - last), max(worst, now - last)
+        last = now
+    return lost / (last - start), worst
+
+
+def _platform_results(rate_hz: int) -> list[Result]:
+    """The floor under every cycle figure above: no bus, no drives, no core."""
+    rate, late = asyncio.run(_bare_timer(1.0 / rate_hz, PLATFORM_S))
+    lost, worst = _busy_gaps(PLATFORM_S)
+    name = f"platform at {rate_hz} Hz"
+    return [
+        Result(f"{name}: bare timer loop, achieved rate", rate, "Hz"),
+        Result(f"{name}: bare timer loop, longest lateness", late * 1e3, "ms"),
+        Result(f"{name}: busy loop, time lost in stalls > 5 ms", lost * 100, "% wall"),
+        Result(f"{name}: busy loop, longest stall", worst * 1e3, "ms"),
+    ]
 
 
 def _realtime_results(rate_hz: int, run: _Run | None) -> list[Result]:
