@@ -146,8 +146,16 @@ async def test_a_silent_drive_raises_sdo_timeout_after_the_retries(make_bus: Mak
         handle.attach()
         with pytest.raises(SdoTimeout, match="3 attempts"):
             await handle.read(0x1000)
-        requests = [f for f in peer.unexpected if f.data[0] == 0x40]
-        assert len(requests) == 3
+
+        def requests() -> list[Frame]:
+            return [f for f in peer.unexpected if f.data[0] == 0x40]
+
+        # the retries are on the bus; the peer's reader may deliver them a moment later
+        for _ in range(200):
+            if len(requests()) >= 3:
+                break
+            await asyncio.sleep(0.005)
+        assert len(requests()) == 3
 
 
 async def test_no_boot_up_after_reset_is_a_drive_timeout(make_bus: MakeBus) -> None:
