@@ -19,9 +19,8 @@ from enum import Enum
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from controller.errors import ConfigError
+from sim.model.yaml_file import read_yaml_mapping
 
 __all__ = [
     "Leaf",
@@ -52,19 +51,7 @@ class Leaf:
 
 
 def read_yaml(path: Path) -> Mapping[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the config file: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: the top level must be a mapping of sections")
-    return data
+    return read_yaml_mapping(path, ConfigError)
 
 
 def tag_tree(raw: Mapping[str, Any], source: str, base_dir: Path) -> dict[str, Any]:

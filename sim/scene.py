@@ -21,10 +21,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from sim.model.kinematics import KinematicsError, check_joint_limits
 from sim.model.params import GripperParams, ModelError, load_params
+from sim.model.yaml_file import read_yaml_mapping
 from sim.scene_types import (
     ArmMove,
     ArmStep,
@@ -77,19 +76,7 @@ def resolve_scene(text: str) -> Path:
 def load_scene(path: str | Path | None = None) -> Scene:
     """Read and validate a scene file (the shipped empty scene by default)."""
     path = DEFAULT_SCENE if path is None else Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SceneError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    try:
-        tree = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise SceneError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
-    if tree is None:
-        tree = {}
-    if not isinstance(tree, Mapping):
-        raise SceneError(f"{path}: the top level must be a mapping, got {_kind(tree)}")
-    return _Reader(path).scene(tree)
+    return _Reader(path).scene(read_yaml_mapping(path, SceneError))
 
 
 def _kind(value: object) -> str:

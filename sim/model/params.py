@@ -15,7 +15,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-import yaml
+from sim.model.yaml_file import read_yaml_mapping
 
 __all__ = [
     "BODY_NAMES",
@@ -120,33 +120,13 @@ class GripperParams:
 
 def load_params(path: str | Path | None = None) -> GripperParams:
     """The shipped defaults, with the YAML file at `path` (if any) merged over them."""
-    tree = _read_yaml(DEFAULT_PARAMS_PATH)
+    tree = read_yaml_mapping(DEFAULT_PARAMS_PATH, ParamsError)
     source = str(DEFAULT_PARAMS_PATH)
     if path is not None:
         source = str(path)
-        override = _read_yaml(Path(path))
+        override = read_yaml_mapping(Path(path), ParamsError)
         tree = _merge(tree, override, source, "")
     return _Builder(source).gripper(tree)
-
-
-def _read_yaml(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParamsError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ParamsError(f"{path}: not valid YAML: {_one_line(str(exc))}") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ParamsError(f"{path}: the top level must be a mapping, got {type(data).__name__}")
-    return data
-
-
-def _one_line(text: str) -> str:
-    return " ".join(text.split())
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any], source: str, where: str) -> dict[str, Any]:

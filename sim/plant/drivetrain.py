@@ -16,8 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from sim.model.yaml_file import read_yaml_mapping
 from sim.plant import ActuatorConfigError
 from sim.plant.motor import MotorParams, ThermalParams
 
@@ -232,12 +231,7 @@ def _drive(
 def load_actuators(path: Path | None = None) -> Actuators:
     """Read an actuator file (the shipped one by default) into SI dataclasses, validated once."""
     path = DEFAULT_ACTUATORS_PATH if path is None else path
-    try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
-        raise ActuatorConfigError(f"{path}: cannot read: {exc}") from exc
-    if not isinstance(raw, Mapping):
-        raise ActuatorConfigError(f"{path}: the top level must be a mapping")
+    raw = read_yaml_mapping(path, ActuatorConfigError)
     try:
         motors_raw = _section(path, raw, "", "motors")
         motors = {
