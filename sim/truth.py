@@ -130,6 +130,16 @@ class Truth:
             fy += sign * c.force_n[1]
         return math.hypot(fx, fy)
 
+    def force_between(self, part: str, other: str) -> tuple[float, float]:
+        """The total contact force on `part` from `other` (world frame, N)."""
+        fx = fy = 0.0
+        for c in self.contacts:
+            if (c.on, c.against) == (part, other):
+                fx, fy = fx + c.force_n[0], fy + c.force_n[1]
+            elif (c.on, c.against) == (other, part):  # the same contact seen from `other`
+                fx, fy = fx - c.force_n[0], fy - c.force_n[1]
+        return fx, fy
+
     def touching(self, name: str) -> set[str]:
         """Every party in contact with `name`."""
         return ({c.against for c in self.contacts if c.on == name}

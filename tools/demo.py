@@ -219,10 +219,4 @@ def _lifted(obj: str, requested: float) -> Check:
 
 def _force_on(truth: Truth, obj: str, part: str) -> float:
     """The magnitude of the contact force between `part` and `obj` (N)."""
-    fx = fy = 0.0
-    for c in truth.contacts:
-        if (c.on, c.against) == (part, obj):
-            fx, fy = fx + c.force_n[0], fy + c.force_n[1]
-        elif (c.on, c.against) == (obj, part):  # the same contact seen from the object
-            fx, fy = fx - c.force_n[0], fy - c.force_n[1]
-    return math.hypot(fx, fy)
+    return math.hypot(*truth.force_between(part, obj))

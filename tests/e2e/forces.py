@@ -12,21 +12,10 @@ STOPPER_RAD = math.radians(45.0)  # theta4 at rest on its stopper (the spring's 
 PHALANGES = ("AB", "BCK", "KHI")
 
 
-def force_between_n(truth: Truth, part: str, other: str) -> tuple[float, float]:
-    """The total contact force on `part` from `other` (world frame)."""
-    fx = fy = 0.0
-    for c in truth.contacts:
-        if (c.on, c.against) == (part, other):
-            fx, fy = fx + c.force_n[0], fy + c.force_n[1]
-        elif (c.on, c.against) == (other, part):
-            fx, fy = fx - c.force_n[0], fy - c.force_n[1]
-    return fx, fy
-
-
 def pad_normal_force_n(truth: Truth, side: Side, against: str) -> float:
     """The force between a distal phalanx's pad and `against` along the palm's x: the pad's
     normal while the fingertips are parallel (theta3 keeps the pads along +y)."""
-    return abs(force_between_n(truth, finger_part(side, "KHI"), against)[0])
+    return abs(truth.force_between(finger_part(side, "KHI"), against)[0])
 
 
 def touched_phalanges(truth: Truth, name: str) -> set[str]:

@@ -13,7 +13,7 @@ from sim.scene import load_scene, resolve_scene
 from sim.scene_types import Scene
 from sim.truth import finger_part
 from tests.e2e.conftest import GripperFactory
-from tests.e2e.forces import FORCE_TOLERANCE, PHALANGES, force_between_n, touched_phalanges
+from tests.e2e.forces import FORCE_TOLERANCE, PHALANGES, touched_phalanges
 
 
 async def test_three_point_grasp_holds_the_requested_distal_force(
@@ -37,7 +37,7 @@ async def test_three_point_grasp_holds_the_requested_distal_force(
     assert touched_phalanges(truth, "ball") >= {f"{s}.{p}" for s in ("left", "right")
                                                  for p in ("AB", "KHI")}
     for side in Side:
-        distal = math.hypot(*force_between_n(truth, finger_part(side, "KHI"), "ball"))
+        distal = math.hypot(*truth.force_between(finger_part(side, "KHI"), "ball"))
         assert distal == pytest.approx(3.0, rel=FORCE_TOLERANCE), side.name
 
 
@@ -65,5 +65,5 @@ async def test_three_point_grasp_on_all_three_phalanges_holds_the_distal_force(
     for side in Side:
         for phalanx in PHALANGES:
             assert truth.force_on(side, phalanx) > 1.0, (side.name, phalanx)
-        distal = math.hypot(*force_between_n(truth, finger_part(side, "KHI"), "ball"))
+        distal = math.hypot(*truth.force_between(finger_part(side, "KHI"), "ball"))
         assert distal == pytest.approx(3.0, rel=FORCE_TOLERANCE), side.name
