@@ -393,11 +393,15 @@ class SessionLog:
             entries = self._buf[chunk.index[c]]
             offsets.extend(off for _, off in _INDEX_ENTRY.iter_unpack(entries))
         offsets.sort()
+        free_from = 0  # where the previous message ends: records never overlap
         for at in offsets:  # the index has no CRC: a garbled one is ignored, not trusted
-            if at + _RECORD.size + _MESSAGE_HEAD.size > len(records) or records[at] != _MESSAGE:
+            if at < free_from or at + _RECORD.size + _MESSAGE_HEAD.size > len(records):
+                return None
+            if records[at] != _MESSAGE:
                 return None
             if _U16.unpack_from(records, at + _RECORD.size)[0] not in wanted:
                 return None
+            free_from = at + _RECORD.size + _U64.unpack_from(records, at + 1)[0]
         return offsets
 
     def _scan(self, records: bytes, wanted: set[int] | None) -> Iterator[tuple[str, int, bytes]]:

@@ -172,6 +172,19 @@ def test_without_the_first_chunk_the_channels_are_the_recorders_order(closed: by
     assert frame_numbers(log)[-1] == N_FRAMES - 1
 
 
+def test_a_message_index_pointing_twice_at_one_message_is_not_trusted(closed: bytes) -> None:
+    """Found by hypothesis: one garbled byte made two index entries name the same record, and
+    its frame was read twice. Such an index is ignored and the chunk scanned."""
+    full = SessionLog("closed.mcap", closed)
+    chunk = next(c for c in full.chunks if len(c.counts) == 1 and 1 in c.counts)
+    entries = chunk.index[1]
+    data = bytearray(closed)
+    first_offset = data[entries.start + 8 : entries.start + 16]  # (log time, offset) pairs
+    data[entries.start + 24 : entries.start + 32] = first_offset
+    read = frame_numbers(SessionLog("garbled.mcap", bytes(data)))
+    assert read == list(range(N_FRAMES))
+
+
 @settings(max_examples=60, deadline=None)
 @given(at=st.floats(0.0, 1.0), garbage=st.binary(min_size=1, max_size=64))
 def test_garbage_anywhere_never_raises(at: float, garbage: bytes) -> None:
