@@ -330,10 +330,13 @@ class Cycle:
     def _cycle(self, now_s: float) -> None:
         fresh, self._fresh = self._fresh, {}
         events, self._events = self._events, []
+        # Events first: a drive sends its EMCY before the TPDO that shows it in Fault, but on a
+        # busy loop both can land in one cycle, and the EMCY names the cause (the first fault
+        # latched is the one reported).
+        self._watchdogs.check_events(events, now_s)
         if self._cycles:  # a SYNC has been sent: its TPDOs are due
             self._watchdogs.check_feedback(fresh, now_s)
         self._watchdogs.check_heartbeats(now_s)
-        self._watchdogs.check_events(events, now_s)
         try:
             self._commands.update(self.step(fresh, now_s))
         except Exception as exc:  # the core is a bug away from raising; the drives must stop
